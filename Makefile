@@ -1,0 +1,35 @@
+# Set-up on a machine without apt ROS: everything goes into .venv/ from the package registries.
+#   make demo   the main job (the paper's controller comparison)
+#   make test   the test suite
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.ridc-installed
+# Localhost-only DDS traffic for anything started from here (the tools also enforce it).
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
+
+.PHONY: all venv demo test bench clean
+all: test
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml tools/ament_layout.py $(wildcard config/*.yaml)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	$(PY) tools/ament_layout.py
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/ridc-sim --compare --scenario study
+	$(VENV)/bin/ridc-sim --compare --scenario paper
+
+test: $(STAMP)
+	$(PY) -m pytest -q test
+
+bench: $(STAMP)
+	$(VENV)/bin/ridc-bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,261 @@
+"""Fuzzy basis functions xi(z) of Eq (10): Gaussian labels, product inference, full rule grid.
+
+With one set of labels per input and every combination a rule, the denominator of Eq (10)
+factorises: sum over rules of prod_i mu_i = prod_i sum over labels of mu_i. So
+xi(z) = kron(xi_1(z_1), ..., xi_m(z_m)) with xi_i the normalised memberships of input i.
+Each xi_i is computed in the log domain (a softmax of -(z - c)^2 / (2 sigma^2)), which equals the
+naive formula wherever that does not underflow, and stays a partition of unity far outside the
+universe of discourse (the arm starts at q = 4 rad, where every Gaussian underflows: NOTES.md).
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy.linalg.blas import dger as _dger
+
+__all__ = ["FuzzyBasis", "FuzzyParameterError", "naive_basis", "BoundEstimator"]
+
+
+class FuzzyParameterError(ValueError):
+    """The fuzzy labels, widths or scaling are not usable."""
+
+
+class FuzzyBasis:
+    """Fuzzy basis of ``n_inputs`` inputs with the same Gaussian labels on each.
+
+    Parameters
+    ----------
+    n_inputs : int
+        Number of inputs m (4 in the study: q1, q1', q2, q2').
+    centres : sequence of float
+        Label centres c_j in scaled input units (study: -1, -0.5, 0, 0.5, 1).
+    sigma : float or sequence
+        Gaussian width(s) sigma > 0, one for all labels or one per label (study: 0.2124).
+    input_scale : float or sequence of m floats
+        Each input is divided by its scale before fuzzification (1 = no scaling).
+
+    ``M = len(centres) ** n_inputs`` rules; rule index runs with the last input fastest.
+    """
+
+    def __init__(self, n_inputs=4, centres=(-1.0, -0.5, 0.0, 0.5, 1.0), sigma=0.2124, input_scale=1.0):
+        n_inputs = int(n_inputs)
+        if n_inputs < 1:
+            raise FuzzyParameterError(f"the fuzzy system needs at least one input, got {n_inputs}")
+        centres = np.asarray(centres, dtype=float)
+        if centres.ndim != 1 or centres.size < 1 or not np.all(np.isfinite(centres)):
+            raise FuzzyParameterError(f"fuzzy centres must be a non-empty list of finite numbers, got {centres.tolist()}")
+        sigma = np.broadcast_to(np.asarray(sigma, dtype=float), centres.shape).copy() \
+            if np.ndim(sigma) == 0 else np.asarray(sigma, dtype=float)
+        if sigma.shape != centres.shape or not np.all(np.isfinite(sigma)) or np.any(sigma <= 0):
+            raise FuzzyParameterError(
+                f"fuzzy sigma must be > 0, one value or one per label ({centres.size}), got {sigma.tolist()}")
+        scale = np.broadcast_to(np.asarray(input_scale, dtype=float), (n_inputs,)).copy() \
+            if np.ndim(input_scale) == 0 else np.asarray(input_scale, dtype=float)
+        if scale.shape != (n_inputs,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
+            raise FuzzyParameterError(
+                f"fuzzy input_scale must be > 0, one value or one per input ({n_inputs}), got {scale.tolist()}")
+        self.n_inputs = n_inputs
+        self.centres = centres
+        self.sigma = sigma
+        self.input_scale = scale
+        self.n_labels = centres.size
+        self.size = self.n_labels ** n_inputs
+        self._inv_two_var = 1.0 / (2.0 * sigma * sigma)
+        self._neg_inv_two_var = -self._inv_two_var
+        self._inv_scale_flat = 1.0 / scale
+        # Inputs (unscaled) inside [lo, hi] have a label within 17 sigma: no under/overflow.
+        reach = 17.0 * float(sigma.min())
+        gaps = np.diff(np.sort(centres))
+        if gaps.size and gaps.max() / 2 >= reach:
+            self._safe_lo = self._safe_hi = np.nan  # comparisons fail: always the stable path
+        else:
+            span_lo, span_hi = centres.min() - reach, centres.max() + reach
+            self._safe_lo = float(span_lo * scale.min()) if span_lo < 0 else float(span_lo * scale.max())
+            self._safe_hi = float(span_hi * scale.min()) if span_hi > 0 else float(span_hi * scale.max())
+
+    def __repr__(self):
+        return (f"FuzzyBasis(n_inputs={self.n_inputs}, centres={self.centres.tolist()}, "
+                f"sigma={self.sigma.tolist()}, input_scale={self.input_scale.tolist()})")
+
+    def memberships(self, z):
+        """Normalised memberships of each input, shape (m, labels); each row sums to 1."""
+        z = np.asarray(z, dtype=float)
+        if z.shape != (self.n_inputs,):
+            raise FuzzyParameterError(f"fuzzy input must have shape ({self.n_inputs},), got {z.shape}")
+        return self._memberships(z)
+
+    def _memberships(self, z):
+        d = np.subtract.outer(z * self._inv_scale_flat, self.centres)
+        d *= d
+        d *= self._neg_inv_two_var
+        # log-sum-exp per input: subtract the row maximum before exp. Skipped (same result to
+        # rounding) when every input lies where its nearest label's log-membership is > -300.
+        if not self._near(z):
+            d -= d.max(axis=1, keepdims=True)
+        np.exp(d, out=d)
+        d /= d.sum(axis=1, keepdims=True)
+        return d
+
+    def _near(self, z):
+        lo, hi = self._safe_lo, self._safe_hi
+        for x in z:
+            if not lo <= x <= hi:
+                return False
+        return True
+
+    def __call__(self, z):
+        """xi(z), shape (M,): non-negative, sums to 1."""
+        mu = self.memberships(z)
+        xi = mu[0]
+        for row in mu[1:]:
+            xi = np.multiply.outer(xi, row).ravel()
+        return xi
+
+
+def naive_basis(basis: FuzzyBasis, z):
+    """Eq (10) evaluated literally over all M rules (for tests; 0/0 where memberships underflow)."""
+    z = np.asarray(z, dtype=float) / basis.input_scale
+    mu = np.exp(-((z[:, None] - basis.centres) ** 2) / (2.0 * basis.sigma ** 2))
+    grids = np.meshgrid(*mu, indexing="ij")
+    prod = np.ones_like(grids[0])
+    for g in grids:
+        prod = prod * g
+    prod = prod.ravel()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return prod / prod.sum()
+
+
+class BoundEstimator:
+    """The adaptive fuzzy bound rho(z) = Theta^T xi(z) and its adaptive law (Eqs 22, 26).
+
+    Forward Euler over one control period dt:
+    Theta_{k+1} = Theta_k + dt (-lambda Theta_k + L xi(z_k) ||B^T P x_k||).
+
+    Storage: because xi(z) = kron(o1, o2) with o1, o2 the basis of the first and second half
+    of the inputs, Theta is kept as ``scale * W`` with W of shape (M1, M2): rho is o1^T W o2,
+    the leakage multiplies ``scale`` only, and the update is one rank-1 BLAS call. This is the
+    same arithmetic as the (M,) vector form up to rounding, at a fraction of the cost for
+    M = 625. A non-uniform L falls back to the vector form.
+
+    Parameters
+    ----------
+    basis : FuzzyBasis
+    L : float or (M,) adaptation gain(s) > 0
+    lam : leakage lambda >= 0 [1/s]
+    dt : control period [s]
+    """
+
+    def __init__(self, basis: FuzzyBasis, L, lam, dt):
+        self.basis = basis
+        L = np.asarray(L, dtype=float)
+        if L.ndim == 0:
+            L = np.full(basis.size, float(L))
+        if L.shape != (basis.size,) or not np.all(np.isfinite(L)) or np.any(L <= 0):
+            raise FuzzyParameterError(f"L must be > 0, a scalar or {basis.size} entries, got shape {L.shape}")
+        self.L = L
+        self.lam = float(lam)
+        self.dt = float(dt)
+        self._decay = 1.0 - self.dt * self.lam
+        self._uniform = bool(np.all(L == L[0])) and basis.n_inputs >= 2
+        half = basis.n_inputs // 2
+        self._half = half
+        self._m1 = basis.n_labels ** half
+        self._m2 = basis.n_labels ** (basis.n_inputs - half)
+        self._pair_logs, self._pair_offset = self._pair_log_matrix() if self._uniform else (None, None)
+        self._split = np.array([0, self._m1])
+        self._inv_scale = [float(v) for v in basis._inv_scale_flat]
+        self.reset()
+
+    def _pair_log_matrix(self):
+        """G (M1 + M2, 2m) and g0 with log o = G [x; x^2] + g0 for the two half-bases."""
+        b = self.basis
+        m = b.n_inputs
+        k = b._inv_two_var          # 1 / (2 sigma_j^2) per label
+        c = b.centres
+        rows, offs = [], []
+        for inputs in (range(self._half), range(self._half, m)):
+            for labels in itertools.product(range(b.n_labels), repeat=len(inputs)):
+                row = np.zeros(2 * m)
+                off = 0.0
+                for i, j in zip(inputs, labels):
+                    row[i] = 2.0 * k[j] * c[j]
+                    row[m + i] = -k[j]
+                    off -= k[j] * c[j] * c[j]
+                rows.append(row)
+                offs.append(off)
+        return np.array(rows), np.array(offs)
+
+    def reset(self):
+        """Theta = 0."""
+        self._scale = 1.0
+        self._W = np.zeros((self._m1, self._m2), order="F")
+        self._theta = np.zeros(self.basis.size)
+        self._o1 = self._o2 = self._xi = None
+
+    @property
+    def theta(self):
+        """Theta^, shape (M,) (a copy)."""
+        if self._uniform:
+            return (self._scale * self._W).ravel()
+        return self._theta.copy()
+
+    @theta.setter
+    def theta(self, value):
+        value = np.asarray(value, dtype=float)
+        if value.shape != (self.basis.size,) or not np.all(np.isfinite(value)):
+            raise FuzzyParameterError(f"Theta must be {self.basis.size} finite numbers")
+        self._scale = 1.0
+        self._W = np.asfortranarray(value.reshape(self._m1, self._m2))
+        self._theta = value.copy()
+
+    def norm(self) -> float:
+        """||Theta^||_2."""
+        if self._uniform:
+            w = self._W.ravel(order="K")
+            return abs(self._scale) * float(np.sqrt(w @ w))
+        return float(np.sqrt(self._theta @ self._theta))
+
+    def evaluate(self, z) -> float:
+        """rho(z) = Theta^T xi(z); remembers xi(z) for the following :meth:`update`.
+
+        ``z``: the m inputs, an array or a sequence of floats.
+        """
+        basis = self.basis
+        if self._pair_logs is not None and basis._near(z):
+            # Both half-bases in one matrix product: log o = G [x; x^2] + g0, exact algebra of
+            # -(x - c)^2 / (2 sigma^2) summed over the inputs of each half (no under/overflow
+            # inside the safe range, where the nearest label is within 17 sigma).
+            x = [zi * si for zi, si in zip(z, self._inv_scale)]
+            x += [xi * xi for xi in x]
+            o = np.exp(self._pair_logs @ x + self._pair_offset)
+            s1, s2 = np.add.reduceat(o, self._split)
+            o1, o2 = o[:self._m1], o[self._m1:]
+            norm = float(s1 * s2)
+        else:
+            mu = basis._memberships(np.asarray(z, dtype=float))
+            h = self._half
+            o1 = mu[0]
+            for row in mu[1:h]:
+                o1 = np.multiply.outer(o1, row).ravel()
+            o2 = mu[h]
+            for row in mu[h + 1:]:
+                o2 = np.multiply.outer(o2, row).ravel()
+            norm = 1.0
+        if self._uniform:
+            self._o1, self._o2, self._onorm = o1, o2, norm
+            return self._scale * float(o1 @ (self._W @ o2)) / norm
+        self._xi = np.multiply.outer(o1, o2).ravel() / norm
+        return float(self._theta @ self._xi)
+
+    def update(self, s_norm):
+        """Theta <- Theta + dt (-lambda Theta + L xi ||B^T P x||), xi from the last evaluate()."""
+        g = self.dt * float(s_norm)
+        if self._uniform:
+            self._scale *= self._decay
+            if abs(self._scale) < 1e-150:  # renormalise long before underflow
+                self._W *= self._scale
+                self._scale = 1.0
+            _dger(g * self.L[0] / (self._scale * self._onorm), self._o1, self._o2, a=self._W, overwrite_a=1)
+        else:
+            self._theta = self._decay * self._theta + g * self.L * self._xi

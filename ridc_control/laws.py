@@ -1,0 +1,229 @@
+"""The four control laws of the study behind one interface (NOTES.md, "The four control laws").
+
+All compute  tau = D^(a) (q''_d + Kv e' + Kp e + Phi) + H^(a),  e = q_d - q,  with
+
+=====  =====================  ===============================  ==================
+law    model evaluated at a   Phi                              fuzzy inputs z
+=====  =====================  ===============================  ==================
+idc    measured (q, q')       0                                -
+afc    measured (q, q')       Phi_f                            (q, q')
+ffc    desired (q_d, q'_d)    Phi_h + Phi_f                    (q_d, q'_d)
+fbc    measured (q, q')       Phi_h + Phi_f                    (q, q')
+=====  =====================  ===============================  ==================
+
+Phi_h = R^-1 B^T P x (Eq 27), Phi_f = rho tanh(rho B^T P x / eps_f) elementwise (Eq 25),
+rho = Theta^T xi(z) (Eq 22), and the adaptive law dTheta/dt = -lambda Theta + L xi(z) ||B^T P x||
+(Eq 26), integrated once per control period by forward Euler: tau_k uses Theta_k, then
+Theta_{k+1} = Theta_k + dt dTheta/dt|_k. Fuzzy inputs are ordered (q1, q1', q2, q2', ...).
+afc (case 2, Chen et al. 2012, not at hand) is taken as the fbc law without Phi_h (NOTES.md).
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ridc_sim.arm import ArmModel, TwoLinkArm
+
+from .fuzzy import BoundEstimator, FuzzyBasis
+from .hinf import HinfDesign
+
+__all__ = ["LAWS", "ControlLaw", "LawOutput", "LawParameterError", "make_law", "LAW_STRUCTURE"]
+
+LAWS = ("idc", "afc", "ffc", "fbc")
+# law -> (model at desired?, H-infinity term?, fuzzy compensator?)
+LAW_STRUCTURE = {
+    "idc": (False, False, False),
+    "afc": (False, False, True),
+    "ffc": (True, True, True),
+    "fbc": (False, True, True),
+}
+
+
+class LawParameterError(ValueError):
+    """A gain or adaptation parameter is not usable."""
+
+
+class LawOutput(NamedTuple):
+    """One control step: the torque and the internals (sequences of n floats, then scalars)."""
+
+    tau: np.ndarray      # commanded torque (n,) [N m]
+    e: tuple             # position error q_d - q, n floats [rad]
+    ed: tuple            # velocity error q'_d - q', n floats [rad/s]
+    phi_h: tuple         # H-infinity compensation acceleration, n floats [rad/s^2]
+    phi_f: tuple         # fuzzy compensation acceleration, n floats [rad/s^2]
+    rho: float           # estimated bound of ||psi|| [rad/s^2]
+    theta_norm: float    # ||Theta^|| after the update
+
+
+def _positive_vector(name, value, n):
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise LawParameterError(f"{name} must have {n} entries (one per joint), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise LawParameterError(f"{name} must be finite and > 0, got {arr.tolist()}")
+    return arr
+
+
+def _positive_scalar(name, value):
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise LawParameterError(f"{name} must be a finite number > 0, got {value!r}")
+    return value
+
+
+class ControlLaw:
+    """One of the laws in :data:`LAWS`, owning its adaptive state Theta^.
+
+    Parameters
+    ----------
+    name : one of LAWS
+    model : ArmModel
+        The nominal model (the controller's belief, never the true arm).
+    kp, kv : (n,) positive diagonal gains [1/s^2, 1/s].
+    dt : control period [s] used by the adaptive update.
+    design : HinfDesign, required by afc, ffc, fbc (P is used by Phi_f and Phi_h).
+    basis : FuzzyBasis with 2n inputs, required by afc, ffc, fbc.
+    lam : lambda > 0 [1/s]; leakage of the adaptive law.
+    L : adaptation gain(s) > 0, scalar or (M,).
+    eps_f : tanh smoothing epsilon_f > 0.
+    """
+
+    def __init__(self, name, model: ArmModel, kp, kv, dt, design: HinfDesign | None = None,
+                 basis: FuzzyBasis | None = None, lam=0.1, L=50.0, eps_f=0.01):
+        if name not in LAWS:
+            raise LawParameterError(f"law must be one of {LAWS}, got {name!r}")
+        n = model.n
+        self.name = name
+        self.model = model
+        self.n = n
+        self.kp = _positive_vector("kp", kp, n)
+        self.kv = _positive_vector("kv", kv, n)
+        self.dt = _positive_scalar("dt", dt)
+        self.at_desired, self.use_hinf, self.use_fuzzy = LAW_STRUCTURE[name]
+        needs_design = self.use_hinf or self.use_fuzzy
+        if needs_design and design is None:
+            raise LawParameterError(f"law {name!r} needs an H-infinity design (Q, R, rho2) for P")
+        if self.use_fuzzy:
+            if basis is None:
+                raise LawParameterError(f"law {name!r} needs a fuzzy basis")
+            if basis.n_inputs != 2 * n:
+                raise LawParameterError(
+                    f"the fuzzy basis has {basis.n_inputs} inputs; law {name!r} needs {2 * n} (q and q' per joint)")
+        self.design = design
+        self.basis = basis
+        self.lam = _positive_scalar("lambda", lam)
+        if self.lam * self.dt >= 1.0:
+            raise LawParameterError(
+                f"lambda * dt = {self.lam * self.dt:g} must be < 1 for a stable Euler update; lower lambda")
+        self.eps_f = _positive_scalar("eps_f", eps_f)
+        self.estimator = None
+        if self.use_fuzzy:
+            try:
+                self.estimator = BoundEstimator(basis, L, self.lam, self.dt)
+            except ValueError as exc:
+                raise LawParameterError(str(exc)) from exc
+        if design is not None:
+            self._bt_p = np.ascontiguousarray(design.bt_p)
+            self._gain = np.ascontiguousarray(design.gain)
+            self._bt_p_rows = tuple(tuple(map(float, r)) for r in self._bt_p)
+            self._gain_rows = tuple(tuple(map(float, r)) for r in self._gain)
+        self._two_link = isinstance(model, TwoLinkArm)
+        self._zero = np.zeros(n)
+        self._z = np.empty(2 * n)
+        self.steps = 0
+
+    def __repr__(self):
+        return f"ControlLaw({self.name!r}, n={self.n})"
+
+    @property
+    def theta(self):
+        """Theta^, shape (M,) (empty for idc)."""
+        return self.estimator.theta if self.estimator is not None else np.zeros(0)
+
+    def theta_norm(self) -> float:
+        return self.estimator.norm() if self.estimator is not None else 0.0
+
+    def reset(self):
+        """Zero the adaptive state Theta^ (Theta^(0) = 0)."""
+        if self.estimator is not None:
+            self.estimator.reset()
+        self.steps = 0
+
+    def step(self, q, qd, q_des, qd_des, qdd_des) -> LawOutput:
+        """Compute tau_k from the measured and desired state, then advance Theta^ by one period.
+
+        All inputs are (n,) arrays [rad, rad/s, rad/s^2]. Returns :class:`LawOutput`.
+        """
+        if self._two_link:
+            return self._step_two_link(q, qd, q_des, qd_des, qdd_des)
+        e = q_des - q
+        ed = qd_des - qd
+        acc = qdd_des + self.kv * ed + self.kp * e
+        phi_h = phi_f = self._zero
+        rho = 0.0
+        if self.use_fuzzy or self.use_hinf:
+            x = np.concatenate((e, ed))
+            s = self._bt_p @ x
+            if self.use_hinf:
+                phi_h = self._gain @ x
+                acc = acc + phi_h
+            if self.use_fuzzy:
+                z = self._z
+                z[0::2], z[1::2] = (q_des, qd_des) if self.at_desired else (q, qd)
+                rho = self.estimator.evaluate(z)
+                phi_f = rho * np.tanh(rho * s / self.eps_f)
+                acc = acc + phi_f
+                self.estimator.update(np.sqrt(s @ s))
+        aq, av = (q_des, qd_des) if self.at_desired else (q, qd)
+        D, H = self.model.terms(aq, av)
+        tau = D @ acc + H
+        self.steps += 1
+        return LawOutput(tau, e, ed, phi_h, phi_f, rho, self.theta_norm())
+
+    def _step_two_link(self, q, qd, q_des, qd_des, qdd_des) -> LawOutput:
+        # The generic step above in scalar arithmetic: numpy calls cost microseconds each.
+        q1, q2, v1, v2 = float(q[0]), float(q[1]), float(qd[0]), float(qd[1])
+        r1, r2, w1, w2 = float(q_des[0]), float(q_des[1]), float(qd_des[0]), float(qd_des[1])
+        e1, e2, ed1, ed2 = r1 - q1, r2 - q2, w1 - v1, w2 - v2
+        kp, kv = self.kp, self.kv
+        a1 = float(qdd_des[0]) + kv[0] * ed1 + kp[0] * e1
+        a2 = float(qdd_des[1]) + kv[1] * ed2 + kp[1] * e2
+        ph1 = ph2 = pf1 = pf2 = rho = 0.0
+        if self.use_fuzzy or self.use_hinf:
+            (b11, b12, b13, b14), (b21, b22, b23, b24) = self._bt_p_rows
+            s1 = b11 * e1 + b12 * e2 + b13 * ed1 + b14 * ed2
+            s2 = b21 * e1 + b22 * e2 + b23 * ed1 + b24 * ed2
+            if self.use_hinf:
+                (k11, k12, k13, k14), (k21, k22, k23, k24) = self._gain_rows
+                ph1 = k11 * e1 + k12 * e2 + k13 * ed1 + k14 * ed2
+                ph2 = k21 * e1 + k22 * e2 + k23 * ed1 + k24 * ed2
+                a1 += ph1
+                a2 += ph2
+            if self.use_fuzzy:
+                rho = self.estimator.evaluate((r1, w1, r2, w2) if self.at_desired else (q1, v1, q2, v2))
+                c = rho / self.eps_f
+                pf1 = rho * math.tanh(c * s1)
+                pf2 = rho * math.tanh(c * s2)
+                a1 += pf1
+                a2 += pf2
+                self.estimator.update(math.sqrt(s1 * s1 + s2 * s2))
+        if self.at_desired:
+            d11, d12, d22, h1, h2 = self.model.scalar_terms(r1, r2, w1, w2)
+        else:
+            d11, d12, d22, h1, h2 = self.model.scalar_terms(q1, q2, v1, v2)
+        self.steps += 1
+        return LawOutput(np.array((d11 * a1 + d12 * a2 + h1, d12 * a1 + d22 * a2 + h2)),
+                         (e1, e2), (ed1, ed2), (ph1, ph2), (pf1, pf2), rho,
+                         self.estimator.norm() if self.estimator is not None else 0.0)
+
+
+def make_law(name, model, gains, dt, design=None, basis=None, adaptation=None) -> ControlLaw:
+    """Build a law from mappings: ``gains = {kp, kv}``, ``adaptation = {lam, L, eps_f}``."""
+    adaptation = adaptation or {}
+    return ControlLaw(name, model, gains["kp"], gains["kv"], dt, design=design, basis=basis,
+                      lam=adaptation.get("lam", 0.1), L=adaptation.get("L", 50.0),
+                      eps_f=adaptation.get("eps_f", 0.01))

@@ -1,0 +1,70 @@
+"""Tracking metrics of Eq (39), torque statistics, and the steady-state window.
+
+E_p,j = mean over samples of (q_d,j - q_j)^2 [rad^2], E_v,j likewise for velocities [(rad/s)^2].
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["tracking_errors", "torque_stats", "run_metrics", "PAPER_TABLE1"]
+
+# Table 1 of the paper: law -> (E_p j1, E_v j1, E_p j2, E_v j2). No row for afc in the paper.
+PAPER_TABLE1 = {
+    "ffc": (0.00099324, 0.00034113, 0.0029166, 0.0008082),
+    "fbc": (0.0029552, 0.0015551, 0.025762, 0.007903),
+    "idc": (0.024389, 0.009591, 0.30657, 0.11172),
+}
+
+
+def _window_mask(t, window):
+    t = np.asarray(t, dtype=float)
+    if window is None:
+        return np.ones(t.shape, dtype=bool)
+    start, end = window
+    mask = np.ones(t.shape, dtype=bool)
+    if start is not None:
+        mask &= t >= start - 1e-12
+    if end is not None:
+        mask &= t <= end + 1e-12
+    return mask
+
+
+def tracking_errors(t, q, qd, q_des, qd_des, window=None):
+    """(E_p, E_v), each shape (n,), over the samples with ``window[0] <= t <= window[1]``.
+
+    Parameters: ``t`` (N,), the others (N, n). Raises ValueError for an empty window.
+    """
+    mask = _window_mask(t, window)
+    if not mask.any():
+        raise ValueError(f"the window {window} holds no samples (run covers {t[0]:.3f}..{t[-1]:.3f} s)")
+    ep = np.mean((np.asarray(q_des)[mask] - np.asarray(q)[mask]) ** 2, axis=0)
+    ev = np.mean((np.asarray(qd_des)[mask] - np.asarray(qd)[mask]) ** 2, axis=0)
+    return ep, ev
+
+
+def torque_stats(tau):
+    """(RMS, peak |tau|), each (n,), over the rows of ``tau`` (N, n) that are finite."""
+    tau = np.asarray(tau, dtype=float)
+    tau = tau[np.all(np.isfinite(tau), axis=1)]
+    if tau.size == 0:
+        return np.full(tau.shape[1], np.nan), np.full(tau.shape[1], np.nan)
+    return np.sqrt(np.mean(tau ** 2, axis=0)), np.max(np.abs(tau), axis=0)
+
+
+def run_metrics(t, q, qd, q_des, qd_des, tau, steady_start, window=None) -> dict:
+    """The metric fields shared by ``ridc-sim --json`` and ``ridc-analyze --json``.
+
+    ``steady_start`` [s]: start of the steady window (one trajectory period). ``window``
+    (start, end) restricts the "whole run" metrics.
+    """
+    ep, ev = tracking_errors(t, q, qd, q_des, qd_des, window)
+    out = {"E_p": ep.tolist(), "E_v": ev.tolist()}
+    try:
+        eps, evs = tracking_errors(t, q, qd, q_des, qd_des, (steady_start, None))
+        out["E_p_steady"], out["E_v_steady"] = eps.tolist(), evs.tolist()
+    except ValueError:  # run shorter than one period
+        out["E_p_steady"] = out["E_v_steady"] = None
+    out["steady_start"] = float(steady_start)
+    rms, peak = torque_stats(tau)
+    out["tau_rms"], out["tau_max"] = rms.tolist(), peak.tolist()
+    return out

@@ -1,0 +1,194 @@
+"""Scenario parameter files (ROS 2 parameter-file YAML) and the core objects built from them.
+
+A scenario file has one section per node, ``<node>: ros__parameters: {...}``; nested mappings
+become dotted parameter names (``arm: {m1: ..}`` -> ``arm.m1``), as ``--params-file`` does. The
+nodes and the offline simulator build their objects with the same functions here, so a node
+run and a ``ridc-sim`` run of one file are the same experiment.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ridc_sim.arm import TwoLinkArm, TwoLinkParams
+from ridc_sim.friction import Friction, PayloadDisturbance
+from ridc_sim.plant import Plant
+
+from .fuzzy import FuzzyBasis
+from .hinf import design_hinf
+from .laws import ControlLaw
+from .trajectories import make_trajectory
+
+__all__ = ["SCENARIOS", "ScenarioError", "config_dir", "scenario_path", "load_params",
+           "load_scenario", "build_plant", "build_nominal_model", "build_design", "build_basis",
+           "build_law", "build_trajectory", "initial_state"]
+
+SCENARIOS = ("study", "paper")
+NODES = ("plant", "controller", "trajectory")
+
+
+class ScenarioError(ValueError):
+    """A scenario file is missing, malformed, or lacks a parameter."""
+
+
+def config_dir() -> Path:
+    """The directory of the shipped parameter files.
+
+    Looked up in order: ``$RIDC_CONFIG_DIR``, the package share directory in the ament index
+    (a colcon install), ``<sys.prefix>/share/ridc_control/config`` (a pip install), and the
+    source tree.
+    """
+    env = os.environ.get("RIDC_CONFIG_DIR")
+    if env:
+        return Path(env)
+    candidates = []
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        try:
+            from ament_index_python.packages import get_package_share_directory
+            candidates.append(Path(get_package_share_directory("ridc_control")) / "config")
+        except Exception:  # not in the index: fall through to the other places
+            pass
+    candidates.append(Path(sys.prefix) / "share" / "ridc_control" / "config")
+    candidates.append(Path(__file__).resolve().parents[1] / "config")
+    source = Path(__file__).resolve().parents[1] / "config"
+    # Prefer the source tree when running from a checkout (edits take effect without reinstall).
+    if (source / "study.yaml").exists() and (Path(__file__).resolve().parents[1] / "setup.py").exists():
+        return source
+    for c in candidates:
+        if (c / "study.yaml").exists():
+            return c
+    raise ScenarioError(f"no scenario files found in {[str(c) for c in candidates]}; set RIDC_CONFIG_DIR")
+
+
+def scenario_path(scenario) -> Path:
+    """Path of a scenario: a name from SCENARIOS or a path to a YAML file."""
+    p = Path(str(scenario))
+    if p.suffix in (".yaml", ".yml"):
+        if not p.exists():
+            raise ScenarioError(f"scenario file {p} does not exist")
+        return p
+    if scenario not in SCENARIOS:
+        raise ScenarioError(f"scenario must be one of {SCENARIOS} or a .yaml path, got {scenario!r}")
+    return config_dir() / f"{scenario}.yaml"
+
+
+def _flatten(prefix, value, out):
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out[prefix] = value
+
+
+def load_params(path) -> dict:
+    """Read a ROS 2 parameter file into ``{node_name: {dotted.param: value}}``."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ScenarioError(f"cannot read parameter file {path}: {exc}") from exc
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: expected 'node_name: ros__parameters: ...' sections")
+    out = {}
+    for node, section in raw.items():
+        node = str(node).lstrip("/")
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ScenarioError(f"{path}: section {node!r} lacks 'ros__parameters'")
+        flat = {}
+        _flatten("", section["ros__parameters"], flat)
+        out[node] = flat
+    return out
+
+
+def load_scenario(scenario="study", overrides=None) -> dict:
+    """Parameters of a scenario for every node, with ``overrides`` ``{node: {param: value}}`` applied."""
+    params = load_params(scenario_path(scenario))
+    for node in NODES:
+        if node not in params:
+            raise ScenarioError(f"scenario {scenario!r} has no section for node {node!r}")
+    for node, values in (overrides or {}).items():
+        params.setdefault(node, {}).update(values)
+    return params
+
+
+def _get(p, key, section):
+    if key not in p:
+        raise ScenarioError(f"parameter {section}.{key} is missing")
+    return p[key]
+
+
+def _arm_params(p, prefix, section):
+    return TwoLinkParams(**{k: _get(p, f"{prefix}.{k}", section) for k in ("m1", "m2", "r1", "r2", "g")})
+
+
+def _torque_limit(value):
+    lim = np.asarray(value, dtype=float)
+    # 0 (or less) means "no limit": YAML and ROS parameters have no portable infinity.
+    return np.where(lim > 0, lim, math.inf)
+
+
+def build_plant(p) -> Plant:
+    """The true plant from the ``plant`` section."""
+    arm = TwoLinkArm(_arm_params(p, "arm", "plant"))
+    friction = Friction(_get(p, "friction.coulomb", "plant"), _get(p, "friction.viscous", "plant"),
+                        n=arm.n, sign=p.get("friction.sign", "tanh"), v_scale=p.get("friction.v_scale", 1e-3))
+    disturbance = PayloadDisturbance(_get(p, "disturbance.amplitude", "plant"), n=arm.n)
+    return Plant(arm, friction, disturbance, torque_limit=_torque_limit(p.get("torque_limit", 0.0)),
+                 integrator=p.get("integrator", "rk4"), substeps=int(p.get("substeps", 10)))
+
+
+def initial_state(p):
+    """(q0, qd0) from the ``plant`` section, arrays of shape (n,)."""
+    q0 = np.asarray(_get(p, "initial.q", "plant"), dtype=float)
+    qd0 = np.asarray(p.get("initial.qd", np.zeros_like(q0)), dtype=float)
+    if q0.shape != qd0.shape or not np.all(np.isfinite(q0)) or not np.all(np.isfinite(qd0)):
+        raise ScenarioError(f"initial.q and initial.qd must be finite and of equal length, got {q0}, {qd0}")
+    return q0, qd0
+
+
+def build_nominal_model(p) -> TwoLinkArm:
+    return TwoLinkArm(_arm_params(p, "nominal", "controller"))
+
+
+def build_design(p):
+    return design_hinf(_get(p, "kp", "controller"), _get(p, "kv", "controller"),
+                       np.asarray(_get(p, "hinf.q", "controller"), dtype=float),
+                       np.asarray(_get(p, "hinf.r", "controller"), dtype=float),
+                       _get(p, "hinf.rho2", "controller"))
+
+
+def build_basis(p, n_inputs=4) -> FuzzyBasis:
+    return FuzzyBasis(n_inputs, p.get("fuzzy.centres", (-1.0, -0.5, 0.0, 0.5, 1.0)),
+                      p.get("fuzzy.sigma", 0.2124), p.get("fuzzy.input_scale", 1.0))
+
+
+def build_law(p, name=None, model=None, design=None, basis=None) -> ControlLaw:
+    """A law from the ``controller`` section; prebuilt parts may be passed in to avoid rebuilding."""
+    model = model or build_nominal_model(p)
+    name = name or _get(p, "law", "controller")
+    design = design or build_design(p)
+    basis = basis or build_basis(p, 2 * model.n)
+    return ControlLaw(name, model, p["kp"], p["kv"], _get(p, "dt", "controller"), design=design,
+                      basis=basis, lam=_get(p, "adaptation.lambda", "controller"),
+                      L=_get(p, "adaptation.l", "controller"), eps_f=_get(p, "adaptation.eps_f", "controller"))
+
+
+TRAJECTORY_KEYS = {
+    "sine": ("amplitude", "omega", "phase", "offset"),
+    "circle": ("center", "radius", "omega", "link_lengths", "elbow"),
+    "quintic": ("start", "goal", "move_time"),
+}
+
+
+def build_trajectory(p):
+    """The desired trajectory from the ``trajectory`` section."""
+    kind = _get(p, "trajectory", "trajectory")
+    if kind not in TRAJECTORY_KEYS:
+        raise ScenarioError(f"trajectory must be one of {tuple(TRAJECTORY_KEYS)}, got {kind!r}")
+    kwargs = {k: p[f"{kind}.{k}"] for k in TRAJECTORY_KEYS[kind] if f"{kind}.{k}" in p}
+    return make_trajectory(kind, **kwargs)

@@ -1,0 +1,96 @@
+"""Offline closed-loop simulation: the same step sequence the lockstep node suite runs.
+
+Step k (t_k = k * dt, from integer nanoseconds like a ROS stamp): sample q_d(t_k), compute
+tau_k from (q_k, q'_k) with Theta_k, update Theta, hold tau_k over [t_k, t_k+1) on the plant.
+Samples k = 0..N are logged (N = duration / dt); tau[k] is the torque applied after sample k
+(the last row has none and is NaN).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ridc_sim.plant import Plant, PlantDivergedError
+
+from .laws import ControlLaw
+from .metrics import run_metrics
+
+__all__ = ["SimResult", "simulate", "step_times", "ControllerDivergedError"]
+
+
+class ControllerDivergedError(RuntimeError):
+    """The control law produced a non-finite torque."""
+
+
+def step_times(duration, dt):
+    """(dt_ns, N): the period in integer nanoseconds and the number of control steps."""
+    dt_ns = int(round(dt * 1e9))
+    if dt_ns <= 0:
+        raise ValueError(f"dt must be >= 1 ns, got {dt!r}")
+    n_steps = int(round(duration * 1e9 / dt_ns))
+    if n_steps < 1:
+        raise ValueError(f"duration {duration!r} s is shorter than one control period {dt!r} s")
+    return dt_ns, n_steps
+
+
+@dataclass
+class SimResult:
+    """Time series of one run; arrays have N+1 rows (samples k = 0..N)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    tau: np.ndarray
+    theta_norm: np.ndarray
+    info: dict = field(default_factory=dict)
+
+    def metrics(self, steady_start, window=None) -> dict:
+        return run_metrics(self.t, self.q, self.qd, self.q_des, self.qd_des, self.tau[:-1],
+                           steady_start, window)
+
+
+def simulate(plant: Plant, law: ControlLaw, trajectory, q0, qd0, duration, dt, progress=None) -> SimResult:
+    """Run the closed loop for ``duration`` seconds at control period ``dt``.
+
+    ``progress(k, n_steps)`` is called every 1000 steps when given. Raises
+    :class:`ridc_sim.plant.PlantDivergedError` or :class:`ControllerDivergedError` with the time
+    and state when the run diverges.
+    """
+    dt_ns, n_steps = step_times(duration, dt)
+    dt = dt_ns * 1e-9
+    n = plant.n
+    t = np.arange(n_steps + 1) * dt_ns * 1e-9
+    Q = np.empty((n_steps + 1, n))
+    V = np.empty_like(Q)
+    QD = np.empty_like(Q)
+    VD = np.empty_like(Q)
+    TAU = np.full_like(Q, np.nan)
+    TH = np.zeros(n_steps + 1)
+    q = np.asarray(q0, dtype=float).copy()
+    v = np.asarray(qd0, dtype=float).copy()
+    law_step = law.step
+    plant_step = plant.step
+    wall0 = time.perf_counter()
+    for k in range(n_steps + 1):
+        tk = (k * dt_ns) * 1e-9
+        qdes, vdes, ades = trajectory(tk)
+        Q[k], V[k], QD[k], VD[k] = q, v, qdes, vdes
+        if k == n_steps:
+            break
+        out = law_step(q, v, qdes, vdes, ades)
+        tau = out.tau
+        if not all(map(math.isfinite, tau)):
+            raise ControllerDivergedError(
+                f"law {law.name} gave a non-finite torque at t = {tk:.6f} s, q = {q}, q' = {v}")
+        TH[k + 1] = out.theta_norm
+        q, v, TAU[k] = plant_step(q, v, tau, tk, dt)
+        if progress is not None and k % 1000 == 0:
+            progress(k, n_steps)
+    wall = time.perf_counter() - wall0
+    return SimResult(t, Q, V, QD, VD, TAU, TH, info={"wall_time_s": wall, "dt": dt, "steps": n_steps,
+                                                     "duration": n_steps * dt})

@@ -1,0 +1,39 @@
+"""ament_python package ridc_control: `colcon build` puts every executable below into
+<prefix>/lib/ridc_control/ (setup.cfg), where `ros2 run ridc_control <name>` finds them."""
+from glob import glob
+
+from setuptools import setup
+
+package_name = "ridc_control"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=["ridc_control", "ridc_sim"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="ridc_control maintainers",
+    maintainer_email="ridc-maintainers@example.com",
+    description="Robust adaptive inverse dynamics control of robot manipulators (ROS 2 Jazzy)",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            # ROS nodes (ros2 run ridc_control <node>)
+            "plant_node = ridc_sim.plant_node:main",
+            "controller_node = ridc_control.controller_node:main",
+            "trajectory_node = ridc_control.trajectory_node:main",
+            "recorder_node = ridc_control.recorder_node:main",
+            # tools
+            "ridc-sim = ridc_control.cli_sim:main",
+            "ridc-experiment = ridc_control.experiment:main",
+            "ridc-analyze = ridc_control.analyze:main",
+            "ridc-bench = ridc_control.bench:main",
+        ],
+    },
+)
