@@ -65,32 +65,38 @@ def simulate(plant: Plant, law: ControlLaw, trajectory, q0, qd0, duration, dt, p
     dt = dt_ns * 1e-9
     n = plant.n
     t = np.arange(n_steps + 1) * dt_ns * 1e-9
-    Q = np.empty((n_steps + 1, n))
-    V = np.empty_like(Q)
-    QD = np.empty_like(Q)
-    VD = np.empty_like(Q)
-    TAU = np.full_like(Q, np.nan)
-    TH = np.zeros(n_steps + 1)
+    # Python lists while running (appending is ~10x cheaper than writing numpy rows).
+    Q, V, QD, VD, TAU = [], [], [], [], []
+    TH = [0.0]
     q = np.asarray(q0, dtype=float).copy()
     v = np.asarray(qd0, dtype=float).copy()
     law_step = law.step
     plant_step = plant.step
+    isfinite = math.isfinite
     wall0 = time.perf_counter()
     for k in range(n_steps + 1):
         tk = (k * dt_ns) * 1e-9
         qdes, vdes, ades = trajectory(tk)
-        Q[k], V[k], QD[k], VD[k] = q, v, qdes, vdes
+        Q.append(q)
+        V.append(v)
+        QD.append(qdes)
+        VD.append(vdes)
         if k == n_steps:
             break
         out = law_step(q, v, qdes, vdes, ades)
         tau = out.tau
-        if not all(map(math.isfinite, tau)):
-            raise ControllerDivergedError(
-                f"law {law.name} gave a non-finite torque at t = {tk:.6f} s, q = {q}, q' = {v}")
-        TH[k + 1] = out.theta_norm
-        q, v, TAU[k] = plant_step(q, v, tau, tk, dt)
+        for x in tau:
+            if not isfinite(x):
+                raise ControllerDivergedError(
+                    f"law {law.name} gave a non-finite torque {tau} at t = {tk:.6f} s, q = {q} rad, q' = {v} rad/s")
+        TH.append(out.theta_norm)
+        q, v, tau_applied = plant_step(q, v, tau, tk, dt)
+        TAU.append(tau_applied)
         if progress is not None and k % 1000 == 0:
             progress(k, n_steps)
+    TAU.append(np.full(n, np.nan))
+    Q, V, QD, VD, TAU = (np.array(a, dtype=float).reshape(n_steps + 1, n) for a in (Q, V, QD, VD, TAU))
+    TH = np.array(TH)
     wall = time.perf_counter() - wall0
     return SimResult(t, Q, V, QD, VD, TAU, TH, info={"wall_time_s": wall, "dt": dt, "steps": n_steps,
                                                      "duration": n_steps * dt})

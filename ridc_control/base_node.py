@@ -1,0 +1,191 @@
+"""What the suite's nodes share: declared parameters with descriptors, validation of a whole
+candidate parameter set before it is accepted, stamps in integer nanoseconds, QoS, and main().
+"""
+from __future__ import annotations
+
+import array
+import math
+import signal
+from dataclasses import dataclass
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["ParamSpec", "SuiteNode", "NodeFailure", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
+
+# Reliable and deep enough that a recorder or a slow reader loses nothing of a 1 kHz stream.
+RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+TOPICS = {
+    "joint_states": "/joint_states",
+    "commands": "/effort_controller/commands",
+    "desired": "/desired_state",
+    "internals": "/controller/internals",
+    "plant_status": "/plant/status",
+    "clock": "/clock",
+}
+
+
+class NodeFailure(RuntimeError):
+    """Raised inside a callback to end the node with a non-zero exit status and a reason."""
+
+
+@dataclass
+class ParamSpec:
+    """A declared parameter: default (its type fixes the parameter type), description, limits."""
+
+    name: str
+    default: object
+    description: str
+    read_only: bool = False
+    low: float | None = None
+    high: float | None = None
+    choices: tuple | None = None
+    fixed_length: bool = True
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only)
+        if self.low is not None and isinstance(self.default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(self.low), to_value=float(self.high), step=0.0)]
+        elif self.low is not None and isinstance(self.default, int) and not isinstance(self.default, bool):
+            d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=1)]
+        if self.choices:
+            d.additional_constraints = "one of: " + ", ".join(map(str, self.choices))
+        elif self.low is not None:
+            d.additional_constraints = f"each value in [{self.low}, {self.high}]"
+        return d
+
+
+def _plain(value):
+    if isinstance(value, array.array):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return value
+
+
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ns_to_stamp(ns: int, msg_stamp):
+    """Write integer nanoseconds into a builtin_interfaces/Time in place and return it."""
+    msg_stamp.sec, msg_stamp.nanosec = divmod(int(ns), 1_000_000_000)
+    return msg_stamp
+
+
+class SuiteNode(Node):
+    """A node whose parameters are declared from :class:`ParamSpec` and validated as a set.
+
+    Subclasses implement ``validate(candidate) -> object`` which builds whatever the new values
+    imply (a law, a plant, a trajectory) and raises ValueError with the reason to reject. The
+    built object is handed to ``apply(built, names)`` once the change is accepted.
+    """
+
+    def __init__(self, name, specs, **kwargs):
+        super().__init__(name, **kwargs)
+        self._specs = {s.name: s for s in specs}
+        for s in specs:
+            self.declare_parameter(s.name, s.default, s.descriptor())
+        self.add_on_set_parameters_callback(self._on_set)
+
+    def params(self) -> dict:
+        """Current values of the declared parameters, ``{name: python value}``."""
+        return {n: _plain(self.get_parameter(n).value) for n in self._specs}
+
+    def _check_spec(self, name, value):
+        s = self._specs.get(name)
+        if s is None:
+            return None
+        if s.choices and value not in s.choices:
+            return f"{name} must be one of {list(s.choices)}, got {value!r}"
+        if isinstance(value, (list, array.array)):
+            if s.fixed_length and isinstance(s.default, list) and s.default and len(value) != len(s.default):
+                return f"{name} must have {len(s.default)} entries, got {len(value)}"
+            for v in value:
+                if isinstance(v, float) and not math.isfinite(v):
+                    return f"{name} must be finite, got {list(value)}"
+                if s.low is not None and not (s.low <= v <= s.high):
+                    return f"{name} entries must lie in [{s.low}, {s.high}], got {list(value)}"
+        elif isinstance(value, float) and not math.isfinite(value):
+            return f"{name} must be finite, got {value!r}"
+        return None
+
+    def _on_set(self, parameters):
+        candidate = self.params()
+        names = []
+        for p in parameters:
+            if p.name not in self._specs:
+                continue  # use_sim_time and the like: rclpy's own handling
+            value = _plain(p.value)
+            reason = self._check_spec(p.name, value)
+            if reason:
+                self.get_logger().warning(f"rejected {p.name}: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
+            candidate[p.name] = value
+            names.append(p.name)
+        if not names:
+            return SetParametersResult(successful=True)
+        try:
+            built = self.validate(candidate, names)
+        except ValueError as exc:
+            reason = str(exc)
+            self.get_logger().warning(f"rejected {', '.join(names)}: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
+        self.apply(built, names)
+        return SetParametersResult(successful=True)
+
+    def validate(self, candidate: dict, names: list):
+        return None
+
+    def spin(self):
+        rclpy.spin(self)
+
+    def shutdown_hook(self):
+        """Called once before the node is destroyed (flush, final status)."""
+
+    def fail(self, reason: str):
+        """Log ``reason`` as an error and end the node with exit status 1."""
+        self.get_logger().error(reason)
+        self.exit_code = 1
+        raise NodeFailure(reason)
+
+    def apply(self, built, names: list):
+        pass
+
+
+def run_node(factory, args=None):
+    """Jazzy main(): init, spin, shut down cleanly on Ctrl-C, SIGTERM or an external shutdown.
+
+    A node that fails sets ``node.exit_code``; that is the process's exit status.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    # SIGTERM (the launcher's stop) behaves like Ctrl-C.
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        node = factory()
+        node.spin()
+        code = getattr(node, "exit_code", 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = getattr(node, "exit_code", 0) if node is not None else 0
+    except NodeFailure:
+        code = getattr(node, "exit_code", 1) or 1
+    except ValueError as exc:  # bad startup parameters: say why, no traceback
+        print(f"[ERROR] {exc}", flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            try:
+                node.shutdown_hook()
+            except Exception as exc:  # never lose the exit status to a failing hook
+                print(f"[ERROR] shutdown: {exc}", flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

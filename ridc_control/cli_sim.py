@@ -1,0 +1,214 @@
+"""``ridc-sim``: run the closed loop offline (no ROS) and print the metrics.
+
+    ridc-sim --law ffc [--scenario study|paper|FILE.yaml] [--trajectory sine|circle|quintic]
+             [--duration S] [--integrator rk4|euler|moreau] [--substeps N]
+             [--set NODE.PARAM=VALUE ...] [--json PATH] [--csv PATH]
+    ridc-sim --compare [--scenario ...]      # the four laws, Table-1 style, paper values beside
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+
+import numpy as np
+import yaml
+
+from ridc_sim.plant import INTEGRATORS, PlantDivergedError
+
+from .laws import LAWS
+from .metrics import PAPER_TABLE1
+from .scenario import (ScenarioError, build_law, build_plant, build_trajectory, initial_state,
+                       load_scenario)
+from .simulation import ControllerDivergedError, simulate
+from .trajectories import TRAJECTORIES
+
+__all__ = ["run_one", "compare", "format_table", "main", "parse_overrides"]
+
+LAW_TITLES = {
+    "ffc": "FFC-based robust adaptive",
+    "fbc": "FBC-based robust adaptive",
+    "afc": "Inverse dynamics + adaptive fuzzy",
+    "idc": "Inverse dynamics controller",
+}
+
+
+def parse_overrides(items) -> dict:
+    """``["plant.substeps=4", "controller.kp=[50, 50]"]`` -> ``{node: {param: value}}`` (YAML values)."""
+    out: dict = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        node, dot, param = key.partition(".")
+        if not sep or not dot or not param:
+            raise ScenarioError(f"--set expects NODE.PARAM=VALUE (e.g. controller.kp=[50,50]), got {item!r}")
+        out.setdefault(node, {})[param] = yaml.safe_load(value)
+    return out
+
+
+def _progress_printer(label):
+    if not sys.stderr.isatty():
+        return None
+    start = time.perf_counter()
+
+    def show(k, n):
+        frac = k / n
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{label:>4} [{bar:<30}] {100 * frac:5.1f}%  {time.perf_counter() - start:5.1f} s")
+        sys.stderr.flush()
+        if k + 1000 >= n:
+            sys.stderr.write("\r" + " " * 60 + "\r")
+    return show
+
+
+def run_one(law="ffc", scenario="study", trajectory=None, duration=None, integrator=None, substeps=None,
+            overrides=None, progress=False):
+    """Run one law; returns ``(summary dict, SimResult or None)``.
+
+    The summary has the ``--json`` fields; a diverged run has ``"diverged": message`` and no
+    metrics (never silent NaNs).
+    """
+    ov = {k: dict(v) for k, v in (overrides or {}).items()}
+    if integrator is not None:
+        ov.setdefault("plant", {})["integrator"] = integrator
+    if substeps is not None:
+        ov.setdefault("plant", {})["substeps"] = int(substeps)
+    if trajectory is not None:
+        ov.setdefault("trajectory", {})["trajectory"] = trajectory
+    params = load_scenario(scenario, ov)
+    pp, pc, pt = params["plant"], params["controller"], params["trajectory"]
+    duration = float(duration if duration is not None else pp.get("duration", 20.0))
+    dt = float(pp.get("dt", 1e-3))
+    if abs(float(pc.get("dt", dt)) - dt) > 1e-15:
+        raise ScenarioError(f"plant.dt ({dt}) and controller.dt ({pc.get('dt')}) differ: the offline loop needs one period")
+    plant = build_plant(pp)
+    ctrl = build_law(pc, name=law)
+    traj = build_trajectory(pt)
+    q0, qd0 = initial_state(pp)
+    summary = {"law": law, "scenario": str(scenario), "trajectory": pt["trajectory"], "duration": duration,
+               "dt": dt, "integrator": plant.integrator, "substeps": plant.substeps}
+    steady = traj.period if traj.period is not None else 0.0
+    try:
+        result = simulate(plant, ctrl, traj, q0, qd0, duration, dt,
+                          progress=_progress_printer(law) if progress else None)
+    except (PlantDivergedError, ControllerDivergedError) as exc:
+        summary["diverged"] = str(exc)
+        return summary, None
+    summary.update(result.metrics(steady))
+    summary["wall_time_s"] = result.info["wall_time_s"]
+    return summary, result
+
+
+def write_csv(path, result):
+    """Time series: t, q_i, qd_i, q_des_i, qd_des_i, tau_i, theta_norm (tau of the last row is nan)."""
+    n = result.q.shape[1]
+    header = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
+              + [f"q_des{i + 1}" for i in range(n)] + [f"qd_des{i + 1}" for i in range(n)]
+              + [f"tau{i + 1}" for i in range(n)] + ["theta_norm"])
+    data = np.column_stack([result.t, result.q, result.qd, result.q_des, result.qd_des, result.tau,
+                            result.theta_norm])
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        w.writerows(data.tolist())
+
+
+def _fmt(x):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return f"{x:.5g}"
+
+
+def format_table(summaries, scenario) -> str:
+    """Markdown: measured Eq (39) metrics (steady window and whole run) and the paper's Table 1."""
+    lines = [f"### Scenario `{scenario}`: tracking errors, steady window t >= one trajectory period",
+             "",
+             "| law | E_p j1 (rad²) | E_v j1 (rad/s)² | E_p j2 (rad²) | E_v j2 (rad/s)² | "
+             "whole-run E_p j1 / j2 | peak τ j1 / j2 (N·m) | wall (s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        title = LAW_TITLES.get(s["law"], s["law"])
+        if "diverged" in s:
+            lines.append(f"| {title} | diverged: {s['diverged'].split(':')[0]} | | | | | | |")
+            continue
+        eps, evs = s["E_p_steady"] or [None, None], s["E_v_steady"] or [None, None]
+        lines.append(f"| {title} | {_fmt(eps[0])} | {_fmt(evs[0])} | {_fmt(eps[1])} | {_fmt(evs[1])} | "
+                     f"{_fmt(s['E_p'][0])} / {_fmt(s['E_p'][1])} | {_fmt(s['tau_max'][0])} / {_fmt(s['tau_max'][1])} | "
+                     f"{s['wall_time_s']:.2f} |")
+    lines += ["", "Paper, Table 1 (their unpublished settings):", "",
+              "| law | E_p j1 | E_v j1 | E_p j2 | E_v j2 |", "|---|---|---|---|---|"]
+    for law, row in PAPER_TABLE1.items():
+        lines.append(f"| {LAW_TITLES[law]} | " + " | ".join(_fmt(v) for v in row) + " |")
+    ok = {s["law"]: s for s in summaries if "diverged" not in s and s.get("E_p_steady")}
+    if all(k in ok for k in ("ffc", "fbc", "idc")):
+        lines.append("")
+        for j in range(2):
+            vals = {k: ok[k]["E_p_steady"][j] for k in ("ffc", "fbc", "idc")}
+            order = " < ".join(sorted(vals, key=vals.get))
+            verdict = "holds" if order == "ffc < fbc < idc" else "does not hold"
+            lines.append(f"- joint {j + 1}: measured steady E_p order {order}; the paper's ffc < fbc < idc {verdict}.")
+    return "\n".join(lines)
+
+
+def compare(scenario="study", progress=True, **kwargs):
+    summaries = []
+    for law in ("ffc", "fbc", "afc", "idc"):
+        summary, _ = run_one(law, scenario, progress=progress, **kwargs)
+        summaries.append(summary)
+    return summaries
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="ridc-sim", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--law", choices=LAWS, default="ffc")
+    ap.add_argument("--scenario", default="study", help="study (default), paper, or a parameter file")
+    ap.add_argument("--trajectory", choices=TRAJECTORIES)
+    ap.add_argument("--duration", type=float, help="seconds (default 20)")
+    ap.add_argument("--integrator", choices=INTEGRATORS)
+    ap.add_argument("--substeps", type=int)
+    ap.add_argument("--set", dest="overrides", action="append", metavar="NODE.PARAM=VALUE",
+                    help="override a scenario parameter, e.g. --set controller.kp=[50,50]")
+    ap.add_argument("--json", help="write the metrics as JSON (with --compare: a list)")
+    ap.add_argument("--csv", help="write the time series as CSV (single run)")
+    ap.add_argument("--compare", action="store_true", help="run all four laws and print a Table-1 style table")
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    kwargs = dict(trajectory=args.trajectory, duration=args.duration, integrator=args.integrator,
+                  substeps=args.substeps)
+    try:
+        kwargs["overrides"] = parse_overrides(args.overrides)
+        if args.compare:
+            summaries = compare(args.scenario, **kwargs)
+            print(format_table(summaries, args.scenario))
+            if args.json:
+                with open(args.json, "w") as fh:
+                    json.dump(summaries, fh, indent=2)
+            return 0
+        summary, result = run_one(args.law, args.scenario, progress=True, **kwargs)
+    except (ScenarioError, ValueError) as exc:
+        print(f"ridc-sim: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    if "diverged" in summary:
+        print(f"ridc-sim: {summary['diverged']}", file=sys.stderr)
+        return 1
+    if args.csv:
+        write_csv(args.csv, result)
+    print(f"law {summary['law']}  scenario {summary['scenario']}  {summary['duration']:g} s at dt = "
+          f"{summary['dt'] * 1e3:g} ms  ({summary['integrator']} x{summary['substeps']}, "
+          f"{summary['wall_time_s']:.2f} s wall)")
+    for key in ("E_p", "E_v", "E_p_steady", "E_v_steady", "tau_rms", "tau_max"):
+        vals = summary[key]
+        print(f"  {key:<11}" + ("  -" if vals is None else "".join(f"  {v:12.6g}" for v in vals)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,275 @@
+"""``controller_node``: runs one of the laws idc, afc, ffc, fbc at a fixed rate.
+
+Inputs: ``/joint_states`` (sensor_msgs/JointState) and ``/desired_state``
+(trajectory_msgs/JointTrajectory, one point with positions, velocities, accelerations).
+Output: ``/effort_controller/commands`` (std_msgs/Float64MultiArray), the effort forward
+controller's topic. Internals for analysis on ``/controller/internals``
+(std_msgs/Float64MultiArray, field names comma-separated in layout.dim[0].label):
+stamp [s], e_i [rad], ed_i [rad/s], phi_h_i, phi_f_i [rad/s^2], rho [rad/s^2], theta_norm,
+tau_i [N m], compute_us, period_us, latency_us (state receipt to command), overruns.
+
+Every gain is a parameter (``ros2 param set /controller law fbc``); a change is validated by
+building the new law (re-solving the Riccati design when Kp, Kv, Q, R or rho2 change), rejected
+with the reason if that fails, and takes effect at the next control step. Theta^ carries over
+when the new law has the same fuzzy basis. ``~/reset_adaptation`` (std_srvs/Trigger) zeroes it.
+
+Modes: ``lockstep`` acts once per /joint_states sample, with the desired sample of the same
+stamp; ``realtime`` runs its own loop at 1/dt on absolute deadlines using the latest messages.
+"""
+from __future__ import annotations
+
+import array
+import ctypes
+import math
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from .base_node import RELIABLE_1K, TOPICS, ParamSpec, SuiteNode, run_node, stamp_ns
+from .laws import LAWS
+from .scenario import build_law, load_scenario
+
+
+def internals_fields(n):
+    names = ["stamp"]
+    for prefix in ("e", "ed", "phi_h", "phi_f"):
+        names += [f"{prefix}{i + 1}" for i in range(n)]
+    names += ["rho", "theta_norm"] + [f"tau{i + 1}" for i in range(n)]
+    return names + ["compute_us", "period_us", "latency_us", "overruns"]
+
+
+def controller_specs(d):
+    f = float
+
+    def arr(key):
+        return [f(x) for x in d[key]]
+    return [
+        ParamSpec("law", d.get("law", "ffc"), "control law", choices=LAWS),
+        ParamSpec("mode", "lockstep", "lockstep (one step per state sample) or realtime (own fixed-rate loop)",
+                  read_only=True, choices=("lockstep", "realtime")),
+        ParamSpec("dt", f(d.get("dt", 1e-3)), "control period [s]", read_only=True, low=1e-5, high=1.0),
+        ParamSpec("nominal.m1", f(d["nominal.m1"]), "nominal mass of link 1 [kg]", low=1e-6, high=1e3),
+        ParamSpec("nominal.m2", f(d["nominal.m2"]), "nominal mass of link 2 [kg]", low=1e-6, high=1e3),
+        ParamSpec("nominal.r1", f(d["nominal.r1"]), "nominal length of link 1 [m]", low=1e-6, high=100.0),
+        ParamSpec("nominal.r2", f(d["nominal.r2"]), "nominal length of link 2 [m]", low=1e-6, high=100.0),
+        ParamSpec("nominal.g", f(d["nominal.g"]), "nominal gravity [m/s^2]", low=0.0, high=100.0),
+        ParamSpec("kp", arr("kp"), "proportional gains K_p (diagonal) [1/s^2]", low=1e-9, high=1e9),
+        ParamSpec("kv", arr("kv"), "derivative gains K_v (diagonal) [1/s]", low=1e-9, high=1e9),
+        ParamSpec("hinf.q", arr("hinf.q"), "diagonal of Q in Eq (28), for the error state [e; e']", low=1e-12, high=1e12),
+        ParamSpec("hinf.r", arr("hinf.r"), "diagonal of R in Eq (28); each entry must be < rho2", low=1e-12, high=1e12),
+        ParamSpec("hinf.rho2", f(d["hinf.rho2"]), "H-infinity attenuation level rho^2", low=1e-12, high=1e12),
+        ParamSpec("fuzzy.centres", arr("fuzzy.centres"), "Gaussian label centres (scaled input units)", low=-1e6, high=1e6),
+        ParamSpec("fuzzy.sigma", f(d["fuzzy.sigma"]), "Gaussian label width sigma", low=1e-9, high=1e6),
+        ParamSpec("fuzzy.input_scale", arr("fuzzy.input_scale"), "fuzzy inputs (q1, q1', q2, q2') are divided by these",
+                  low=1e-9, high=1e9),
+        ParamSpec("adaptation.lambda", f(d["adaptation.lambda"]), "leakage lambda of Eq (26) [1/s]", low=1e-12, high=1e6),
+        ParamSpec("adaptation.l", f(d["adaptation.l"]), "adaptation gain: L = l I", low=1e-12, high=1e12),
+        ParamSpec("adaptation.eps_f", f(d["adaptation.eps_f"]), "tanh smoothing epsilon_f of Eq (25)", low=1e-12, high=1e12),
+        ParamSpec("max_position", 1e3, "|q| above this [rad] is treated as a fault: zero torque", low=1e-3, high=1e9),
+        ParamSpec("max_velocity", 1e4, "|q'| above this [rad/s] is treated as a fault: zero torque", low=1e-3, high=1e9),
+        ParamSpec("state_timeout", 0.05, "realtime: a state or desired sample older than this [s] -> zero torque",
+                  low=1e-4, high=1e4),
+        ParamSpec("publish_internals", True, "publish /controller/internals every step"),
+    ]
+
+
+class ControllerNode(SuiteNode):
+    def __init__(self):
+        defaults = load_scenario("study")["controller"]
+        super().__init__("controller", controller_specs(defaults))
+        p = self.params()
+        self.mode = p["mode"]
+        self.law = build_law(p)
+        self.n = self.law.n
+        self._pending = None
+        self._lock = threading.Lock()
+        self.pub_cmd = self.create_publisher(Float64MultiArray, TOPICS["commands"], RELIABLE_1K)
+        self.pub_int = self.create_publisher(Float64MultiArray, TOPICS["internals"], RELIABLE_1K)
+        self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K)
+        self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, RELIABLE_1K)
+        self.create_service(Trigger, "~/reset_adaptation", self.on_reset_adaptation)
+        self._cmd = Float64MultiArray()
+        self._int = Float64MultiArray()
+        fields = internals_fields(self.n)
+        self._int.layout.dim = [MultiArrayDimension(label=",".join(fields), size=len(fields), stride=len(fields))]
+        self.desired = {}          # stamp ns -> (q_d, qd_d, qdd_d)
+        self.state = None          # (stamp ns, q, qd, receive monotonic s)
+        self.last_done_ns = None
+        self.overruns = 0
+        self.refusals = 0
+        self.period_us = 0.0
+        self._last_step_mono = None
+        self.steps = 0
+        self._running = True
+        if self.mode == "realtime":
+            self.latest_desired = None
+            self._thread = threading.Thread(target=self.realtime_loop, name="control-loop", daemon=True)
+            self._thread.start()
+        self.get_logger().info(f"controller ready: law {self.law.name}, mode {self.mode}, dt {self.law.dt * 1e3:g} ms")
+
+    # --- parameters -----------------------------------------------------------------------
+    def validate(self, candidate, names):
+        try:
+            law = build_law(candidate)
+        except ValueError as exc:
+            raise ValueError(f"{exc} (the previous values stay in force)") from exc
+        old = self.law
+        if (law.estimator is not None and old.estimator is not None
+                and law.estimator.basis.size == old.estimator.basis.size
+                and not any(n.startswith("fuzzy.") for n in names)):
+            law.estimator.theta = old.estimator.theta
+        return law
+
+    def apply(self, law, names):
+        with self._lock:
+            self._pending = law
+        self.get_logger().info(f"accepted {', '.join(names)}: law {law.name} from the next control step")
+
+    def on_reset_adaptation(self, request, response):
+        with self._lock:
+            target = self._pending or self.law
+            target.reset()
+        response.success, response.message = True, "Theta^ set to zero"
+        return response
+
+    # --- inputs -----------------------------------------------------------------------------
+    def on_state(self, msg):
+        ns = stamp_ns(msg.header.stamp)
+        if len(msg.position) != self.n or len(msg.velocity) != self.n:
+            self.get_logger().error(f"joint_states with {len(msg.position)} positions, {len(msg.velocity)} velocities "
+                                    f"for {self.n} joints: ignored", throttle_duration_sec=1.0)
+            return
+        self.state = (ns, np.array(msg.position), np.array(msg.velocity), time.monotonic())
+        if self.mode == "lockstep":
+            self.try_step()
+
+    def on_desired(self, msg):
+        if not msg.points:
+            return
+        pt = msg.points[0]
+        sample = (np.array(pt.positions), np.array(pt.velocities), np.array(pt.accelerations))
+        if any(len(a) != self.n for a in sample):
+            self.get_logger().error("desired_state point must carry positions, velocities and accelerations for "
+                                    f"{self.n} joints: ignored", throttle_duration_sec=1.0)
+            return
+        ns = stamp_ns(msg.header.stamp)
+        if self.mode == "lockstep":
+            self.desired[ns] = sample
+            if len(self.desired) > 200:  # stale samples of steps already taken
+                for key in [k for k in self.desired if self.last_done_ns is not None and k <= self.last_done_ns]:
+                    del self.desired[key]
+            self.try_step()
+        else:
+            self.latest_desired = (ns, sample, time.monotonic())
+
+    # --- control ----------------------------------------------------------------------------
+    def try_step(self):
+        st = self.state
+        if st is None or st[0] == self.last_done_ns:
+            return  # nothing new (a republished duplicate)
+        sample = self.desired.get(st[0])
+        if sample is None:
+            return  # the desired sample of this step has not arrived yet
+        del self.desired[st[0]]
+        self.last_done_ns = st[0]
+        self.control(st, sample)
+
+    def _state_fault(self, q, qd):
+        for x in q:
+            if not math.isfinite(x) or abs(x) > self.get_parameter("max_position").value:
+                return f"joint position {q.tolist()} rad is non-finite or beyond max_position"
+        for x in qd:
+            if not math.isfinite(x) or abs(x) > self.get_parameter("max_velocity").value:
+                return f"joint velocity {qd.tolist()} rad/s is non-finite or beyond max_velocity"
+        return None
+
+    def control(self, st, sample, fault=None):
+        t0 = time.monotonic()
+        ns, q, qd, t_recv = st
+        with self._lock:
+            if self._pending is not None:
+                self.law, self._pending = self._pending, None
+            law = self.law
+        fault = fault or self._state_fault(q, qd)
+        if fault is None:
+            out = law.step(q, qd, *sample)
+            tau = out.tau
+            for x in tau:
+                if not math.isfinite(x):
+                    fault = f"law {law.name} produced a non-finite torque {tau.tolist()}"
+                    break
+        if fault is not None:
+            self.refusals += 1
+            self.get_logger().error(f"commanding zero torque: {fault}", throttle_duration_sec=1.0)
+            tau = np.zeros(self.n)
+            out = None
+        self._cmd.data = array.array("d", tau)
+        self.pub_cmd.publish(self._cmd)
+        t1 = time.monotonic()
+        self.steps += 1
+        if self.get_parameter("publish_internals").value:
+            n = self.n
+            vals = [ns * 1e-9]
+            if out is not None:
+                vals += list(out.e) + list(out.ed) + list(out.phi_h) + list(out.phi_f) + [out.rho, out.theta_norm]
+            else:
+                vals += [math.nan] * (4 * n) + [math.nan, math.nan]
+            vals += list(tau) + [(t1 - t0) * 1e6, self.period_us, (t1 - t_recv) * 1e6, float(self.overruns)]
+            self._int.data = array.array("d", vals)
+            self.pub_int.publish(self._int)
+
+    def realtime_loop(self):
+        """Fixed-rate loop on absolute deadlines (no drift): deadline_k = start + k * dt."""
+        try:  # 1 us timer slack: the default 50 us would show up as period jitter
+            ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)  # PR_SET_TIMERSLACK
+        except (OSError, AttributeError):
+            pass
+        dt = self.law.dt
+        start = time.monotonic()
+        k = 0
+        last = None
+        timeout = self.get_parameter("state_timeout").value
+        while self._running and rclpy.ok():
+            k += 1
+            deadline = start + k * dt
+            now = time.monotonic()
+            if deadline - now > 0:
+                time.sleep(deadline - now)
+            t = time.monotonic()
+            if last is not None:
+                self.period_us = (t - last) * 1e6
+            last = t
+            st, des = self.state, self.latest_desired
+            if st is None or des is None:
+                continue
+            fault = None
+            if t - st[3] > timeout or t - des[2] > timeout:
+                fault = f"stale input: state {1e3 * (t - st[3]):.1f} ms, desired {1e3 * (t - des[2]):.1f} ms old"
+            try:
+                self.control(st, des[1], fault)
+            except Exception as exc:  # never let the loop die silently
+                self.get_logger().error(f"control step failed: {exc}")
+            if time.monotonic() > start + (k + 1) * dt:
+                self.overruns += 1
+                missed = int((time.monotonic() - start) / dt) - k
+                k += max(missed, 0)  # skip the deadlines already passed
+
+    def shutdown_hook(self):
+        self._running = False
+        self.get_logger().info(f"controller stopping after {self.steps} steps, {self.refusals} refused, "
+                               f"{self.overruns} overruns")
+
+
+def main(args=None):
+    return run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

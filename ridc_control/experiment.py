@@ -1,0 +1,532 @@
+"""``ridc-experiment``: start the node suite as separate processes, run, stop, report.
+
+    ridc-experiment --law ffc [--scenario study] [--mode lockstep|realtime] [--duration 20]
+                    [--rate 1000] [--set 10.0:controller.law=fbc ...] [--json PATH]
+                    [--bag PATH | --no-record]
+
+Nodes start through ``ros2 run ridc_control <node>`` when ``ros2`` is on PATH, otherwise as the
+very same executables from ``<prefix of ridc_control>/lib/ridc_control/``. Every process gets
+a private ``ROS_DOMAIN_ID`` and localhost-only discovery. The launcher waits until the graph is
+connected, runs for ``--duration`` (simulated seconds in lockstep), applies scheduled parameter
+changes through the parameter services (in lockstep the plant pauses at that step so the
+change lands on exactly that step), and stops every process on completion, Ctrl-C or any
+node's failure. It exits non-zero when a node failed, naming it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .metrics import run_metrics
+from .scenario import ScenarioError, build_trajectory, load_scenario
+
+__all__ = ["ExperimentConfig", "ExperimentError", "run_experiment", "resolve_executable", "main",
+           "parse_schedule", "ros_environment"]
+
+SUITE = (("plant", "plant_node"), ("trajectory", "trajectory_node"), ("controller", "controller_node"))
+
+
+class ExperimentError(RuntimeError):
+    """The experiment could not run or a node failed; the message says which and why."""
+
+
+@dataclass
+class ScheduledSet:
+    time: float
+    node: str
+    param: str
+    value: object
+
+
+@dataclass
+class ExperimentConfig:
+    law: str = "ffc"
+    scenario: str = "study"
+    mode: str = "lockstep"
+    duration: float = 20.0
+    rate: float | None = None          # Hz; None = the scenario's dt
+    sets: list = field(default_factory=list)
+    overrides: dict = field(default_factory=dict)   # {node: {param: value}} applied at start
+    record: bool = False
+    bag: str | None = None
+    domain_id: int | None = None
+    log_dir: str | None = None
+    startup_timeout: float = 60.0
+    quiet: bool = False
+
+
+def parse_schedule(items) -> list:
+    """``["10.0:controller.law=fbc"]`` -> [ScheduledSet(10.0, "controller", "law", "fbc")]."""
+    out = []
+    for item in items or ():
+        when, sep, rest = item.partition(":")
+        key, eq, value = rest.partition("=")
+        node, dot, param = key.partition(".")
+        try:
+            t = float(when)
+        except ValueError:
+            t = None
+        if not sep or not eq or not dot or not param or t is None or t < 0:
+            raise ExperimentError(f"--set expects TIME:NODE.PARAM=VALUE (e.g. 10.0:controller.law=fbc), got {item!r}")
+        out.append(ScheduledSet(t, node, param, yaml.safe_load(value)))
+    return sorted(out, key=lambda s: s.time)
+
+
+def ros_environment(domain_id=None) -> dict:
+    """os.environ plus a private domain, localhost-only discovery and this package's prefix."""
+    env = dict(os.environ)
+    if domain_id is None:
+        domain_id = random.SystemRandom().randint(1, 100)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if sys.prefix not in prefixes and (Path(sys.prefix) / "lib" / "ridc_control").is_dir():
+        prefixes.append(sys.prefix)
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def resolve_executable(name, env=None) -> list:
+    """The command that starts ``name``: ``ros2 run`` if available, else the ament-installed file."""
+    env = env or os.environ
+    if shutil.which("ros2", path=env.get("PATH")):
+        return ["ros2", "run", "ridc_control", name]
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    old = os.environ.get("AMENT_PREFIX_PATH")
+    os.environ["AMENT_PREFIX_PATH"] = env.get("AMENT_PREFIX_PATH", "")
+    try:
+        prefix = get_package_prefix("ridc_control")
+    except (PackageNotFoundError, OSError) as exc:
+        raise ExperimentError(f"ridc_control is not in the ament index ({exc}); run 'make venv' or source "
+                              "your colcon workspace's setup script") from exc
+    finally:
+        if old is None:
+            os.environ.pop("AMENT_PREFIX_PATH", None)
+        else:
+            os.environ["AMENT_PREFIX_PATH"] = old
+    path = Path(prefix) / "lib" / "ridc_control" / name
+    if not os.access(path, os.X_OK):
+        raise ExperimentError(f"{path} is missing or not executable; reinstall the package")
+    return [str(path)]
+
+
+def _nest(flat: dict) -> dict:
+    out: dict = {}
+    for key, value in flat.items():
+        parts = key.split(".")
+        d = out
+        for part in parts[:-1]:
+            d = d.setdefault(part, {})
+        if isinstance(value, np.ndarray):
+            value = value.tolist()
+        d[parts[-1]] = value
+    return out
+
+
+def _coerce_floats(flat: dict) -> dict:
+    """YAML reads 100 as an int; the nodes declare doubles. Ints stay ints only where declared so."""
+    int_params = {"substeps", "expect_subscribers"}
+    out = {}
+    for k, v in flat.items():
+        if k in int_params or isinstance(v, (bool, str)):
+            out[k] = v
+        elif isinstance(v, int):
+            out[k] = float(v)
+        elif isinstance(v, list) and v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            out[k] = [float(x) for x in v]
+        else:
+            out[k] = v
+    return out
+
+
+class _Proc:
+    def __init__(self, node, exe, cmd, env, log_path):
+        self.node, self.exe = node, exe
+        self.log_path = log_path
+        self.log = open(log_path, "wb")
+        self.popen = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def tail(self, lines=15):
+        try:
+            text = Path(self.log_path).read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return "\n".join("    " + line for line in text[-lines:])
+
+    def stop(self, timeout=5.0):
+        p = self.popen
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            if p.poll() is not None:
+                break
+            try:
+                os.killpg(p.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                p.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self.log.close()
+        return p.returncode
+
+
+class _Monitor:
+    """The launcher's own ROS node: plant status, parameter services, and (without a recorder)
+    the samples the metrics need."""
+
+    def __init__(self, mode, collect):
+        import rclpy
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        from trajectory_msgs.msg import JointTrajectory
+
+        from .base_node import RELIABLE_1K, TOPICS
+        self.rclpy = rclpy
+        rclpy.init(args=["--ros-args", "-r", "__node:=ridc_experiment"])
+        self.node = Node("ridc_experiment")
+        self.status = None
+        self.status_fields = None
+        self.states, self.desired, self.internals = [], [], []
+        self.internals_fields = None
+        self.first_state_wall = self.last_state_wall = None
+        self.node.create_subscription(Float64MultiArray, TOPICS["plant_status"], self._on_status, 10)
+        if collect:
+            self.node.create_subscription(JointState, TOPICS["joint_states"], self._on_state, RELIABLE_1K)
+            self.node.create_subscription(JointTrajectory, TOPICS["desired"], self._on_desired, RELIABLE_1K)
+        if mode == "realtime" or collect:
+            self.node.create_subscription(Float64MultiArray, TOPICS["internals"], self._on_internals, RELIABLE_1K)
+
+    def _on_status(self, msg):
+        if self.status_fields is None and msg.layout.dim:
+            self.status_fields = msg.layout.dim[0].label.split(",")
+        if self.status_fields:
+            self.status = dict(zip(self.status_fields, msg.data))
+
+    def _on_state(self, msg):
+        now = time.monotonic()
+        if self.first_state_wall is None:
+            self.first_state_wall = now
+        self.last_state_wall = now
+        st = msg.header.stamp
+        self.states.append((st.sec * 1_000_000_000 + st.nanosec, tuple(msg.position), tuple(msg.velocity),
+                            tuple(msg.effort)))
+
+    def _on_desired(self, msg):
+        st = msg.header.stamp
+        pt = msg.points[0]
+        self.desired.append((st.sec * 1_000_000_000 + st.nanosec, tuple(pt.positions), tuple(pt.velocities)))
+
+    def _on_internals(self, msg):
+        if self.internals_fields is None and msg.layout.dim:
+            self.internals_fields = msg.layout.dim[0].label.split(",")
+        self.internals.append(tuple(msg.data))
+
+    def spin(self, seconds):
+        self.rclpy.spin_once(self.node, timeout_sec=seconds)
+
+    def node_names(self):
+        return set(self.node.get_node_names())
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise ExperimentError(f"service {name} is not available after {timeout:g} s")
+            future = client.call_async(request)
+            end = time.monotonic() + timeout
+            while not future.done():
+                if time.monotonic() > end:
+                    raise ExperimentError(f"service {name} did not answer within {timeout:g} s")
+                self.rclpy.spin_once(self.node, timeout_sec=0.01)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node, values: dict):
+        """Set parameters through ``/<node>/set_parameters`` (what ``ros2 param set`` does).
+
+        Values are coerced to the type the node reports for the parameter. Returns
+        ``{name: (successful, reason)}``.
+        """
+        from rcl_interfaces.srv import GetParameters, SetParameters
+        from rclpy.parameter import Parameter, parameter_value_to_python
+        names = list(values)
+        current = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=names))
+        req = SetParameters.Request()
+        for name, cur in zip(names, current.values):
+            value = values[name]
+            old = parameter_value_to_python(cur) if cur.type else None
+            if isinstance(old, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            elif old is not None and not isinstance(old, (str, bool, int, float)) and isinstance(value, list):
+                if all(isinstance(x, float) for x in old):
+                    value = [float(x) for x in value]
+            req.parameters.append(Parameter(name, value=value).to_parameter_msg())
+        res = self.call(SetParameters, f"/{node}/set_parameters", req)
+        return {n: (r.successful, r.reason) for n, r in zip(names, res.results)}
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def _percentile(values, q):
+    return float(np.percentile(values, q)) if len(values) else None
+
+
+def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
+    """Run one experiment; returns the summary (and ``"arrays"`` of the collected samples).
+
+    Raises ExperimentError naming the failed node. No process outlives this call.
+    """
+    if cfg.mode not in ("lockstep", "realtime"):
+        raise ExperimentError(f"--mode must be lockstep or realtime, got {cfg.mode!r}")
+    if not cfg.duration > 0:
+        raise ExperimentError(f"--duration must be > 0 s, got {cfg.duration!r}")
+    params = load_scenario(cfg.scenario, cfg.overrides)
+    dt = 1.0 / cfg.rate if cfg.rate else float(params["plant"].get("dt", 1e-3))
+    trajectory = build_trajectory(params["trajectory"])  # validate before starting anything
+    pause_times = [s.time for s in cfg.sets] if cfg.mode == "lockstep" else []
+    collect = not cfg.record
+    params["plant"].update(mode=cfg.mode, dt=dt, duration=float(cfg.duration), autostart=False,
+                           expect_subscribers=2, pause_at=[float(t) for t in pause_times] or [-1.0])
+    params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
+    params["trajectory"].update(mode=cfg.mode, dt=dt)
+    use_sim = cfg.mode == "lockstep"
+    if cfg.mode == "realtime":
+        epoch = time.time() + 0.0  # set again just before start (below) for plant and trajectory
+        params["plant"]["epoch"] = params["trajectory"]["epoch"] = epoch
+    for s in cfg.sets:
+        if s.node not in ("plant", "controller", "trajectory"):
+            raise ExperimentError(f"--set names node {s.node!r}; expected plant, controller or trajectory")
+
+    env = ros_environment(cfg.domain_id)
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
+        os.environ[key] = env[key]
+    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix="ridc-experiment-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params_file = log_dir / "params.yaml"
+    params_file.write_text(yaml.safe_dump(
+        {node: {"ros__parameters": _nest(_coerce_floats(values))} for node, values in params.items()
+         if node in ("plant", "controller", "trajectory")}, sort_keys=False))
+
+    procs: list[_Proc] = []
+    monitor = None
+    interrupted = {"flag": False}
+    old_handlers = {}
+
+    def on_signal(signum, frame):
+        interrupted["flag"] = True
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        old_handlers[sig] = signal.signal(sig, on_signal)
+
+    def check_children(phase):
+        for p in procs:
+            code = p.popen.poll()
+            if code is not None:
+                raise ExperimentError(f"{p.node} ({p.exe}) exited with status {code} during {phase}:\n{p.tail()}")
+
+    summary = {"law": cfg.law, "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": float(cfg.duration),
+               "dt": dt, "trajectory": params["trajectory"]["trajectory"], "domain_id": int(env["ROS_DOMAIN_ID"]),
+               "log_dir": str(log_dir)}
+    try:
+        for node, exe in SUITE:
+            extra = ["-p", "use_sim_time:=true"] if use_sim and node != "plant" else []
+            cmd = resolve_executable(exe, env) + ["--ros-args", "--params-file", str(params_file)] + extra
+            procs.append(_Proc(node, exe, cmd, env, log_dir / f"{node}.log"))
+        monitor = _Monitor(cfg.mode, collect)
+        # 1. wait for the graph: every node up, and the plant's readers matched
+        t_end = time.monotonic() + cfg.startup_timeout
+        want = {"plant", "trajectory", "controller"}
+        from std_srvs.srv import Trigger
+        started = False
+        while not started:
+            if interrupted["flag"]:
+                raise KeyboardInterrupt
+            check_children("start-up")
+            if time.monotonic() > t_end:
+                missing = want - monitor.node_names()
+                raise ExperimentError(f"the graph did not connect within {cfg.startup_timeout:g} s"
+                                      + (f"; missing nodes: {sorted(missing)}" if missing else ""))
+            monitor.spin(0.05)
+            if want <= monitor.node_names():
+                res = monitor.call(Trigger, "/plant/start", Trigger.Request())
+                started = res.success
+                if not started:
+                    time.sleep(0.05)
+        t_start = time.monotonic()
+        # 2. run
+        pending = list(cfg.sets)
+        last_progress = 0.0
+        while True:
+            if interrupted["flag"]:
+                raise KeyboardInterrupt
+            check_children("the run")
+            monitor.spin(0.02)
+            st = monitor.status or {}
+            if cfg.mode == "lockstep" and st.get("paused") and pending:
+                t_now = st["step"] * dt
+                due = [s for s in pending if s.time <= t_now + 1e-9]
+                pending = [s for s in pending if s.time > t_now + 1e-9]
+                _apply_sets(monitor, due, cfg.quiet)
+                monitor.status["paused"] = 0.0
+                res = monitor.call(Trigger, "/plant/start", Trigger.Request())
+                if not res.success:
+                    raise ExperimentError(f"could not resume the plant: {res.message}")
+            if cfg.mode == "realtime" and pending:
+                t_now = time.monotonic() - t_start
+                due = [s for s in pending if s.time <= t_now]
+                pending = [s for s in pending if s.time > t_now]
+                if due:
+                    _apply_sets(monitor, due, cfg.quiet)
+            if st.get("done"):
+                break
+            if progress is not None and time.monotonic() - last_progress > 0.5 and st:
+                last_progress = time.monotonic()
+                progress(st.get("step", 0) * dt, cfg.duration)
+        t_done = time.monotonic()
+        for _ in range(20):  # the last samples are still in flight
+            monitor.spin(0.01)
+        summary["dropped_commands"] = int(monitor.status.get("dropped_commands", 0))
+        summary["wall_time_s"] = t_done - t_start
+        n_steps = int(round(cfg.duration / dt))
+        if cfg.mode == "lockstep":
+            summary["steps_per_s"] = n_steps / (t_done - t_start)
+        if collect:
+            summary.update(_metrics_from_samples(monitor, trajectory, summary))
+        if cfg.mode == "realtime" and monitor.internals and monitor.internals_fields:
+            summary.update(_loop_stats(monitor))
+    except KeyboardInterrupt:
+        summary["interrupted"] = True
+        raise ExperimentError("interrupted (Ctrl-C): all nodes stopped")
+    finally:
+        codes = {}
+        for p in reversed(procs):
+            codes[p.node] = p.stop()
+        summary["exit_codes"] = codes
+        if monitor is not None:
+            monitor.close()
+        for sig, handler in old_handlers.items():
+            signal.signal(sig, handler)
+    return summary
+
+
+def _apply_sets(monitor, due, quiet):
+    by_node: dict = {}
+    for s in due:
+        by_node.setdefault(s.node, {})[s.param] = s.value
+    for node, values in by_node.items():
+        results = monitor.set_parameters(node, values)
+        for name, (ok, reason) in results.items():
+            if not ok:
+                print(f"ridc-experiment: /{node} rejected {name}={values[name]!r}: {reason}", file=sys.stderr)
+            elif not quiet:
+                print(f"ridc-experiment: set /{node} {name} = {values[name]!r}", file=sys.stderr)
+
+
+def _metrics_from_samples(monitor, trajectory, summary) -> dict:
+    if not monitor.states:
+        raise ExperimentError("no /joint_states samples were received")
+    des = {ns: (q, v) for ns, q, v in monitor.desired}
+    states = sorted({s[0]: s for s in monitor.states}.values())
+    paired = [(s, des[s[0]]) for s in states if s[0] in des]
+    if not paired:
+        raise ExperimentError("no /joint_states sample had a /desired_state sample of the same stamp")
+    t = np.array([s[0] for s, _ in paired]) * 1e-9
+    t = t - t[0] if summary["mode"] == "realtime" else t
+    q = np.array([s[1] for s, _ in paired])
+    qd = np.array([s[2] for s, _ in paired])
+    q_des = np.array([d[0] for _, d in paired])
+    qd_des = np.array([d[1] for _, d in paired])
+    tau = np.array([s[3] for s, _ in paired[1:]])  # effort of sample k+1 is the torque after sample k
+    steady = trajectory.period or 0.0
+    out = run_metrics(t, q, qd, q_des, qd_des, tau, steady)
+    out["samples"] = len(paired)
+    out["arrays"] = {"t": t, "q": q, "qd": qd, "q_des": q_des, "qd_des": qd_des, "tau": tau}
+    return out
+
+
+def _loop_stats(monitor) -> dict:
+    f = monitor.internals_fields
+    data = np.array(monitor.internals)
+    col = {name: data[:, i] for i, name in enumerate(f)}
+    period = col["period_us"][col["period_us"] > 0]
+    latency = col["latency_us"]
+    span = data.shape[0]
+    t = col["stamp"]
+    rate = (span - 1) / (t.max() - t.min()) if span > 1 and t.max() > t.min() else None
+    return {"rate_achieved_hz": rate, "period_p50_us": _percentile(period, 50), "period_p99_us": _percentile(period, 99),
+            "period_max_us": float(period.max()) if period.size else None,
+            "overruns": int(col["overruns"][-1]), "latency_p50_us": _percentile(latency, 50),
+            "latency_p99_us": _percentile(latency, 99), "control_steps": int(span)}
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="ridc-experiment", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--law", choices=("idc", "afc", "ffc", "fbc"), default="ffc")
+    ap.add_argument("--scenario", default="study", help="study (default), paper, or a parameter file")
+    ap.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--duration", type=float, default=20.0, help="run length [s] (simulated in lockstep)")
+    ap.add_argument("--rate", type=float, help="control rate [Hz] (default: the scenario's 1/dt)")
+    ap.add_argument("--set", dest="sets", action="append", metavar="TIME:NODE.PARAM=VALUE",
+                    help="scheduled parameter change, e.g. 10.0:controller.law=fbc")
+    ap.add_argument("--param", dest="params", action="append", metavar="NODE.PARAM=VALUE",
+                    help="parameter override at start, e.g. controller.kp=[50,50]")
+    ap.add_argument("--json", help="write the summary as JSON")
+    ap.add_argument("--no-record", action="store_true", help="do not record a bag (the only behaviour for now)")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random private one)")
+    ap.add_argument("--log-dir", help="directory for the nodes' logs and the run's parameter file")
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        from .cli_sim import parse_overrides
+        cfg = ExperimentConfig(law=args.law, scenario=args.scenario, mode=args.mode, duration=args.duration,
+                               rate=args.rate, sets=parse_schedule(args.sets), overrides=parse_overrides(args.params),
+                               record=False, domain_id=args.domain_id, log_dir=args.log_dir)
+        show = None
+        if sys.stderr.isatty():
+            def show(t, total):
+                sys.stderr.write(f"\r{cfg.law}: t = {t:7.2f} / {total:g} s")
+                sys.stderr.flush()
+        summary = run_experiment(cfg, progress=show)
+        if show:
+            sys.stderr.write("\r" + " " * 40 + "\r")
+    except (ExperimentError, ScenarioError, ValueError) as exc:
+        print(f"ridc-experiment: {exc}", file=sys.stderr)
+        return 130 if "interrupted" in str(exc) else 1
+    summary.pop("arrays", None)
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+    print(f"law {summary['law']}  scenario {summary['scenario']}  mode {summary['mode']}  "
+          f"{summary['duration']:g} s at dt = {summary['dt'] * 1e3:g} ms")
+    for key in ("E_p", "E_v", "E_p_steady", "E_v_steady", "tau_rms", "tau_max"):
+        if key in summary and summary[key] is not None:
+            print(f"  {key:<11}" + "".join(f"  {v:12.6g}" for v in summary[key]))
+    for key in ("steps_per_s", "rate_achieved_hz", "period_p50_us", "period_p99_us", "period_max_us", "overruns",
+                "latency_p50_us", "latency_p99_us", "dropped_commands"):
+        if summary.get(key) is not None:
+            print(f"  {key:<16} {summary[key]:.6g}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""``trajectory_node``: publishes the desired state on ``/desired_state``.
+
+trajectory_msgs/JointTrajectory with the joint names and one point carrying positions,
+velocities and accelerations; header.stamp = the sample time. In ``lockstep`` mode one sample
+per ``/clock`` tick (the plant's simulated time); in ``realtime`` mode at 1/dt on the wall
+clock, t measured from ``epoch``. The trajectory and its parameters can be changed at runtime.
+"""
+from __future__ import annotations
+
+import array
+import sys
+import time
+
+from rosgraph_msgs.msg import Clock
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .base_node import RELIABLE_1K, TOPICS, ParamSpec, SuiteNode, ns_to_stamp, run_node, stamp_ns
+from .scenario import build_trajectory, load_scenario
+from .trajectories import TRAJECTORIES
+
+
+def trajectory_specs(d):
+    f = float
+
+    def arr(key):
+        return [f(x) for x in d[key]]
+    return [
+        ParamSpec("trajectory", d.get("trajectory", "sine"), "desired trajectory", choices=TRAJECTORIES),
+        ParamSpec("mode", "lockstep", "lockstep (one sample per /clock tick) or realtime (timer)",
+                  read_only=True, choices=("lockstep", "realtime")),
+        ParamSpec("dt", f(d.get("dt", 1e-3)), "sample period [s]: the plant's step in lockstep, the publishing "
+                  "period in realtime", read_only=True, low=1e-5, high=1.0),
+        ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0; 0 = node start", low=0.0, high=1e10),
+        ParamSpec("joint_names", ["joint1", "joint2"], "joint names in the message"),
+        ParamSpec("sine.amplitude", arr("sine.amplitude"), "sine amplitudes [rad]", low=-1e3, high=1e3),
+        ParamSpec("sine.omega", arr("sine.omega"), "sine angular frequencies [rad/s]", low=1e-9, high=1e4),
+        ParamSpec("sine.phase", arr("sine.phase"), "sine phases [rad]", low=-1e3, high=1e3),
+        ParamSpec("sine.offset", arr("sine.offset"), "sine offsets [rad]", low=-1e3, high=1e3),
+        ParamSpec("circle.center", arr("circle.center"), "circle centre (x, y) [m]", low=-1e3, high=1e3),
+        ParamSpec("circle.radius", f(d["circle.radius"]), "circle radius [m]", low=1e-9, high=1e3),
+        ParamSpec("circle.omega", f(d["circle.omega"]), "angular rate on the circle [rad/s]", low=1e-9, high=1e4),
+        ParamSpec("circle.link_lengths", arr("circle.link_lengths"), "link lengths for the inverse kinematics [m]",
+                  low=1e-9, high=1e3),
+        ParamSpec("circle.elbow", f(d["circle.elbow"]), "elbow branch: +1 or -1", low=-1.0, high=1.0),
+        ParamSpec("quintic.start", arr("quintic.start"), "start joint positions [rad]", low=-1e3, high=1e3),
+        ParamSpec("quintic.goal", arr("quintic.goal"), "goal joint positions [rad]", low=-1e3, high=1e3),
+        ParamSpec("quintic.move_time", f(d["quintic.move_time"]), "duration of the move [s]", low=1e-6, high=1e6),
+    ]
+
+
+class TrajectoryNode(SuiteNode):
+    def __init__(self):
+        defaults = load_scenario("study")["trajectory"]
+        super().__init__("trajectory", trajectory_specs(defaults))
+        p = self.params()
+        self.mode = p["mode"]
+        self.trajectory = build_trajectory(p)
+        self.pub = self.create_publisher(JointTrajectory, TOPICS["desired"], RELIABLE_1K)
+        self._msg = JointTrajectory()
+        self._msg.joint_names = list(p["joint_names"])
+        self._point = JointTrajectoryPoint()
+        self._msg.points = [self._point]
+        self.dt_ns = int(round(p["dt"] * 1e9))
+        self._last_tick = None
+        if self.mode == "lockstep":
+            self.create_subscription(Clock, TOPICS["clock"], self.on_clock, RELIABLE_1K)
+        else:
+            epoch = p["epoch"] if p["epoch"] > 0 else time.time()
+            self.epoch_ns = int(round(epoch * 1e9))
+            self.create_timer(p["dt"], self.on_timer)
+        self.get_logger().info(f"trajectory ready: {p['trajectory']}, mode {self.mode}")
+
+    def validate(self, candidate, names):
+        return build_trajectory(candidate)
+
+    def apply(self, trajectory, names):
+        self.trajectory = trajectory
+        self.get_logger().info(f"trajectory changed ({', '.join(names)})")
+
+    def publish_sample(self, ns, t):
+        q, qd, qdd = self.trajectory(t)
+        m, pt = self._msg, self._point
+        ns_to_stamp(ns, m.header.stamp)
+        pt.positions = array.array("d", q)
+        pt.velocities = array.array("d", qd)
+        pt.accelerations = array.array("d", qdd)
+        m.points = [pt]
+        self.pub.publish(m)
+
+    def on_clock(self, msg):
+        # Publish one step ahead: the sample of step k+1 is on its way while the plant steps,
+        # so the controller never waits for it. A first or repeated tick also sends step k.
+        ns = stamp_ns(msg.clock)
+        if self._last_tick is None or ns != self._last_tick + self.dt_ns:
+            self.publish_sample(ns, ns * 1e-9)  # t_k = k * dt_ns * 1e-9, as the offline loop
+        nxt = ns + self.dt_ns
+        self.publish_sample(nxt, nxt * 1e-9)
+        self._last_tick = ns
+
+    def on_timer(self):
+        ns = time.time_ns()
+        self.publish_sample(ns, (ns - self.epoch_ns) * 1e-9)
+
+
+def main(args=None):
+    return run_node(TrajectoryNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

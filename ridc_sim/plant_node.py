@@ -1,0 +1,321 @@
+"""``plant_node``: the simulated arm behind ros2_control's topics.
+
+Publishes ``/joint_states`` (sensor_msgs/JointState: position, velocity, effort = the torque
+applied over the period that ended at the sample) and takes ``/effort_controller/commands``
+(std_msgs/Float64MultiArray, one effort per joint), like ``joint_state_broadcaster`` and the
+effort forward controller, so the controller node drives a ros2_control robot unchanged.
+
+Modes (read-only ``mode``):
+
+* ``lockstep``: the plant owns simulated time and publishes ``/clock``. It publishes the state of
+  step k, waits for the command, advances one period, publishes step k+1. Deterministic.
+  No command within ``command_timeout`` ends the node with an error naming the step.
+* ``realtime``: integrates against the wall clock at ``dt`` steps, holding the last command;
+  no command for ``command_timeout`` -> zero torque and a warning.
+
+Services: ``~/reset`` (std_srvs/Trigger) back to the initial state; ``~/start`` begins a run
+when ``autostart`` is false (refused until ``expect_subscribers`` readers are matched).
+Status: ``/plant/status`` (Float64MultiArray, fields named in layout.dim[0].label).
+"""
+from __future__ import annotations
+
+import array
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from ridc_control.base_node import (RELIABLE_1K, TOPICS, NodeFailure, ParamSpec, SuiteNode,
+                                    ns_to_stamp, run_node)
+from ridc_control.scenario import build_plant, initial_state, load_scenario
+
+STATUS_FIELDS = ("stamp", "step", "dropped_commands", "done", "paused")
+
+
+def plant_specs(defaults: dict):
+    d = defaults
+    f = float
+    return [
+        ParamSpec("scenario", d.get("scenario", "study"), "scenario the defaults came from (informational)", read_only=True),
+        ParamSpec("mode", "lockstep", "lockstep (simulated time, deterministic) or realtime (wall clock)",
+                  read_only=True, choices=("lockstep", "realtime")),
+        ParamSpec("arm.m1", f(d["arm.m1"]), "true mass of link 1 [kg]", low=1e-6, high=1e3),
+        ParamSpec("arm.m2", f(d["arm.m2"]), "true mass of link 2 [kg]", low=1e-6, high=1e3),
+        ParamSpec("arm.r1", f(d["arm.r1"]), "true length of link 1 [m]", low=1e-6, high=100.0),
+        ParamSpec("arm.r2", f(d["arm.r2"]), "true length of link 2 [m]", low=1e-6, high=100.0),
+        ParamSpec("arm.g", f(d["arm.g"]), "gravity [m/s^2]", low=0.0, high=100.0),
+        ParamSpec("friction.coulomb", [f(x) for x in d["friction.coulomb"]], "Coulomb friction per joint [N m]", low=0.0, high=1e4),
+        ParamSpec("friction.viscous", [f(x) for x in d["friction.viscous"]], "viscous friction per joint [N m s/rad]", low=0.0, high=1e4),
+        ParamSpec("friction.sign", d.get("friction.sign", "tanh"), "sign model of rk4/euler: tanh or sign", choices=("tanh", "sign")),
+        ParamSpec("friction.v_scale", f(d.get("friction.v_scale", 1e-3)), "tanh velocity scale v_s [rad/s]", low=1e-9, high=10.0),
+        ParamSpec("disturbance.amplitude", [f(x) for x in d["disturbance.amplitude"]],
+                  "payload disturbance amplitudes: delta = [a1 sin t, a2 cos t] [N m]", low=-1e4, high=1e4),
+        ParamSpec("torque_limit", [f(x) for x in d.get("torque_limit", [0.0, 0.0])],
+                  "actuator limit per joint [N m]; 0 = none", low=0.0, high=1e6),
+        ParamSpec("initial.q", [f(x) for x in d["initial.q"]], "initial joint positions [rad]", low=-1e3, high=1e3),
+        ParamSpec("initial.qd", [f(x) for x in d.get("initial.qd", [0.0, 0.0])], "initial joint velocities [rad/s]", low=-1e3, high=1e3),
+        ParamSpec("integrator", d.get("integrator", "rk4"), "rk4, euler or moreau (implicit stick-slip friction)",
+                  choices=("rk4", "euler", "moreau")),
+        ParamSpec("substeps", int(d.get("substeps", 10)), "integrator substeps per control period", low=1, high=100000),
+        ParamSpec("dt", f(d.get("dt", 1e-3)), "control period = plant step [s]", read_only=True, low=1e-6, high=1.0),
+        ParamSpec("duration", f(d.get("duration", 0.0)), "run length [s]; 0 = until stopped", low=0.0, high=1e7),
+        ParamSpec("command_timeout", 5.0, "lockstep: seconds to wait for a command before failing; "
+                  "realtime: seconds without a command before zero torque", low=1e-3, high=1e4),
+        ParamSpec("autostart", True, "start as soon as expect_subscribers readers of /joint_states are matched"),
+        ParamSpec("expect_subscribers", 1, "matched /joint_states readers needed before starting", low=0, high=100),
+        ParamSpec("republish_period", 0.5, "lockstep: republish the current state after this many seconds "
+                  "without a command (readers drop duplicates by stamp)", low=1e-3, high=1e4),
+        ParamSpec("pause_at", [-1.0], "lockstep: simulated times [s] at which the run pauses before publishing "
+                  "that step, until ~/start is called (deterministic scheduled changes); negative = none",
+                  low=-1.0, high=1e7, fixed_length=False),
+        ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0; 0 = when the run starts",
+                  low=0.0, high=1e10),
+    ]
+
+
+class PlantNode(SuiteNode):
+    def __init__(self):
+        defaults = load_scenario("study")["plant"]
+        super().__init__("plant", plant_specs(defaults))
+        p = self.params()
+        self.mode = p["mode"]
+        self.plant = build_plant(p)
+        self.n = self.plant.n
+        self.joint_names = list(self.plant.arm.joint_names)
+        self.dt_ns = int(round(p["dt"] * 1e9))
+        self.dt = self.dt_ns * 1e-9
+        self.pub_state = self.create_publisher(JointState, TOPICS["joint_states"], RELIABLE_1K)
+        self.pub_status = self.create_publisher(Float64MultiArray, TOPICS["plant_status"], 10)
+        self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], RELIABLE_1K) if self.mode == "lockstep" else None
+        self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.create_service(Trigger, "~/start", self.on_start)
+        self.dropped = 0
+        self._last_drop_log = 0.0
+        self.started = False
+        self.done = False
+        self.paused = False
+        self.k = 0
+        self.q, self.v = initial_state(p)
+        self.tau_applied = np.zeros(self.n)
+        self.tau_cmd = np.zeros(self.n)
+        self.last_cmd_wall = None
+        self.waiting_since = None
+        self._msg = JointState()
+        self._msg.name = self.joint_names
+        self._clock_msg = Clock()
+        self._status = Float64MultiArray()
+        self._status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS), size=len(STATUS_FIELDS), stride=len(STATUS_FIELDS))]
+        self.create_timer(0.1, self.on_housekeeping)
+        if self.mode == "realtime":
+            self.rt_timer = self.create_timer(self.dt, self.on_realtime_tick)
+            self.rt_timer.cancel()
+        self.get_logger().info(
+            f"plant ready: mode {self.mode}, dt {self.dt * 1e3:g} ms, {self.plant.integrator} x{self.plant.substeps}, "
+            f"torque limit {self.plant.torque_limit.tolist()} N m, q0 {self.q.tolist()}")
+
+    # --- parameters -----------------------------------------------------------------------
+    def validate(self, candidate, names):
+        return build_plant(candidate)  # raises ValueError with the reason
+
+    def apply(self, built, names):
+        self.plant = built
+        self.get_logger().info(f"plant parameters changed: {', '.join(names)}")
+
+    # --- run control ----------------------------------------------------------------------
+    def n_steps(self):
+        dur = self.get_parameter("duration").value
+        return int(round(dur * 1e9 / self.dt_ns)) if dur > 0 else None
+
+    def begin(self):
+        self.started = True
+        self.done = False
+        self.k = 0
+        self.t0_wall = time.time()
+        epoch = self.get_parameter("epoch").value
+        self.epoch_ns = int(round((epoch if epoch > 0 else self.t0_wall) * 1e9))
+        if self.mode == "lockstep":
+            self.publish_step()
+        else:
+            self.t0_mono = time.monotonic()
+            self.last_cmd_wall = time.monotonic()
+            self.rt_timer.reset()
+        self.get_logger().info(f"run started ({self.mode}, duration {self.get_parameter('duration').value:g} s)")
+
+    def on_start(self, request, response):
+        if self.paused:
+            self.paused = False
+            self.get_logger().info(f"resumed at step {self.k}")
+            self.publish_step()
+            n = self.n_steps()
+            if n is not None and self.k >= n:
+                self.finish()
+            self.publish_status()
+            response.success, response.message = True, f"resumed at step {self.k}"
+            return response
+        if self.started and not self.done:
+            response.success, response.message = True, "already running"
+            return response
+        need = self.get_parameter("expect_subscribers").value
+        have = self.pub_state.get_subscription_count()
+        if have < need:
+            response.success = False
+            response.message = f"waiting: /joint_states has {have} matched readers, need {need}"
+            return response
+        self.begin()
+        response.success, response.message = True, "started"
+        return response
+
+    def on_reset(self, request, response):
+        self.q, self.v = initial_state(self.params())
+        self.tau_applied = np.zeros(self.n)
+        self.tau_cmd = np.zeros(self.n)
+        self.started = False
+        self.done = False
+        self.k = 0
+        response.success, response.message = True, f"reset to q = {self.q.tolist()} rad; call ~/start to run"
+        if self.get_parameter("autostart").value:
+            response.message = f"reset to q = {self.q.tolist()} rad"
+        return response
+
+    def on_housekeeping(self):
+        now = time.monotonic()
+        if not self.started and self.get_parameter("autostart").value and not self.done:
+            if self.pub_state.get_subscription_count() >= self.get_parameter("expect_subscribers").value:
+                self.begin()
+        if self.mode == "lockstep" and self.started and not self.done and self.waiting_since is not None:
+            waited = now - self.waiting_since
+            if waited > self.get_parameter("command_timeout").value:
+                self.publish_status()
+                self.fail(f"lockstep: no valid command for step {self.k} (t = {self.k * self.dt:.3f} s) within "
+                          f"{waited:.1f} s; is controller_node running and subscribed to {TOPICS['joint_states']}?")
+            if waited > self.get_parameter("republish_period").value and now - self._last_republish > \
+                    self.get_parameter("republish_period").value:
+                self._last_republish = now
+                self.publish_step(republish=True)
+        self.publish_status()
+
+    def publish_status(self):
+        t = (self.epoch_ns if self.mode == "realtime" and self.started else 0) + self.k * self.dt_ns
+        self._status.data = array.array("d", (t * 1e-9, float(self.k), float(self.dropped), float(self.done),
+                                              float(self.paused)))
+        self.pub_status.publish(self._status)
+
+    # --- commands ---------------------------------------------------------------------------
+    def _reject(self, reason):
+        self.dropped += 1
+        now = time.monotonic()
+        if now - self._last_drop_log > 1.0:
+            self._last_drop_log = now
+            self.get_logger().warning(f"dropped command ({reason}); {self.dropped} dropped so far, keeping the previous command")
+
+    def on_command(self, msg):
+        data = msg.data
+        if len(data) != self.n:
+            return self._reject(f"{len(data)} efforts for {self.n} joints")
+        for x in data:
+            if not math.isfinite(x):
+                return self._reject(f"non-finite effort {list(data)}")
+        tau = np.array(data)
+        if self.mode == "realtime":
+            self.tau_cmd = tau
+            self.last_cmd_wall = time.monotonic()
+            return
+        if not self.started or self.done or self.waiting_since is None:
+            return  # a command for no pending step (e.g. a duplicate): nothing to advance
+        t = self.k * self.dt_ns * 1e-9
+        try:
+            self.q, self.v, self.tau_applied = self.plant.step(self.q, self.v, tau, t, self.dt)
+        except RuntimeError as exc:  # PlantDivergedError
+            self.publish_status()
+            self.fail(str(exc))
+        self.k += 1
+        n = self.n_steps()
+        if self._pause_due():
+            self.paused = True
+            self.waiting_since = None
+            self.publish_status()
+            self.get_logger().info(f"paused before step {self.k} (t = {self.k * self.dt:.3f} s) until ~/start")
+            return
+        self.publish_step()
+        if n is not None and self.k >= n:
+            self.finish()
+
+    def _pause_due(self):
+        t_prev, t_now = (self.k - 1) * self.dt_ns, self.k * self.dt_ns
+        for t in self.get_parameter("pause_at").value:
+            if t >= 0 and t_prev < round(t * 1e9) <= t_now:
+                return True
+        return False
+
+    def finish(self):
+        self.done = True
+        self.waiting_since = None
+        self.publish_status()
+        self.get_logger().info(f"run complete: {self.k} steps, {self.dropped} commands dropped")
+
+    def publish_step(self, republish=False):
+        """Publish /clock and /joint_states of step k (lockstep) and wait for its command."""
+        ns = self.k * self.dt_ns
+        if self.pub_clock is not None:
+            ns_to_stamp(ns, self._clock_msg.clock)
+            self.pub_clock.publish(self._clock_msg)
+        self._publish_state(ns)
+        if not republish:
+            self.waiting_since = time.monotonic()
+            self._last_republish = self.waiting_since
+
+    def _publish_state(self, ns):
+        m = self._msg
+        ns_to_stamp(ns, m.header.stamp)
+        m.position = array.array("d", self.q)
+        m.velocity = array.array("d", self.v)
+        m.effort = array.array("d", self.tau_applied)
+        self.pub_state.publish(m)
+
+    # --- realtime -----------------------------------------------------------------------------
+    def on_realtime_tick(self):
+        if not self.started or self.done:
+            return
+        now = time.monotonic()
+        due = int((now - self.t0_mono) / self.dt)
+        n = self.n_steps()
+        if n is not None:
+            due = min(due, n)
+        if due - self.k > 100:  # fell far behind (suspended?): skip ahead rather than burst
+            self.get_logger().warning(f"realtime plant fell {due - self.k} steps behind; skipping ahead")
+            self.k = due - 1
+        timeout = self.get_parameter("command_timeout").value
+        tau = self.tau_cmd
+        if now - self.last_cmd_wall > timeout:
+            tau = np.zeros(self.n)
+            self.get_logger().warning(f"no command for {now - self.last_cmd_wall:.2f} s: applying zero torque",
+                                      throttle_duration_sec=1.0)
+        stepped = False
+        while self.k < due:
+            t = self.k * self.dt
+            try:
+                self.q, self.v, self.tau_applied = self.plant.step(self.q, self.v, tau, t, self.dt)
+            except RuntimeError as exc:
+                self.fail(str(exc))
+            self.k += 1
+            stepped = True
+        if stepped:
+            self._publish_state(self.epoch_ns + self.k * self.dt_ns)
+        if n is not None and self.k >= n:
+            self.rt_timer.cancel()
+            self.finish()
+
+
+def main(args=None):
+    return run_node(PlantNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""The H-infinity design of Eq (28) as fixed in NOTES.md (ridc_control.hinf)."""
+import numpy as np
+import pytest
+
+from ridc_control.hinf import InfeasibleDesignError, design_hinf, error_dynamics, riccati_residual
+
+STUDY = dict(kp=[100.0, 100.0], kv=[20.0, 20.0], Q=[1e5, 1e5, 100.0, 100.0], R=[0.002, 0.002], rho2=1.0)
+PAPER = dict(kp=[100.0, 100.0], kv=[20.0, 20.0], Q=10.0 * np.eye(4), R=0.05 * np.eye(2), rho2=1.0)
+
+
+def _residual_independent(A, B, Q, R, rho2, P):
+    """||A^T P + P A + Q + P B (rho^-2 I - R^-1) B^T P||_F / ||Q||_F, written out here."""
+    Rinv = np.linalg.inv(R)
+    res = A.T @ P + P @ A + Q + P @ B @ (np.eye(B.shape[1]) / rho2 - Rinv) @ B.T @ P
+    return np.linalg.norm(res) / np.linalg.norm(Q)
+
+
+def _check_design(d, kp, kv, Q, R, rho2):
+    A, B = error_dynamics(kp, kv)
+    n = B.shape[1]
+    Qm = np.diag(Q) if np.ndim(Q) == 1 else np.asarray(Q, float)
+    Rm = np.diag(R) if np.ndim(R) == 1 else np.asarray(R, float)
+    P = d.P
+    assert P.shape == (2 * n, 2 * n)
+    np.testing.assert_array_equal(P, P.T)
+    assert np.linalg.eigvalsh(P).min() > 0
+    assert _residual_independent(A, B, Qm, Rm, rho2, P) < 1e-9
+    assert riccati_residual(A, B, Qm, Rm, rho2, P) < 1e-9
+    assert d.residual < 1e-9
+    # closed loop with the effective input weight: A - B (R^-1 - rho^-2 I) B^T P is Hurwitz
+    Acl = A - B @ (np.linalg.inv(Rm) - np.eye(n) / rho2) @ B.T @ P
+    assert np.linalg.eigvals(Acl).real.max() < 0
+    # the derived quantities are what their names say
+    np.testing.assert_allclose(d.bt_p, B.T @ P, rtol=1e-14)
+    np.testing.assert_allclose(Rm @ d.gain, B.T @ P, rtol=1e-10, atol=1e-12 * np.abs(P).max())
+
+
+def test_error_dynamics_matrices():
+    A, B = error_dynamics([100.0, 50.0], [20.0, 10.0])
+    expected_A = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [-100, 0, -20, 0], [0, -50, 0, -10]], float)
+    np.testing.assert_array_equal(A, expected_A)
+    np.testing.assert_array_equal(B, np.array([[0, 0], [0, 0], [1, 0], [0, 1]], float))
+    # x = [e; e'] with e'' = -Kp e - Kv e' + u: check against a directly written derivative
+    x, u = np.array([0.1, -0.2, 0.3, 0.4]), np.array([1.0, -2.0])
+    e, ed = x[:2], x[2:]
+    np.testing.assert_allclose(A @ x + B @ u, np.concatenate([ed, -np.array([100, 50]) * e - np.array([20, 10]) * ed + u]))
+
+
+@pytest.mark.parametrize("case", [STUDY, PAPER], ids=["study", "paper"])
+def test_study_and_paper_designs(case):
+    d = design_hinf(case["kp"], case["kv"], case["Q"], case["R"], case["rho2"])
+    _check_design(d, **case)
+
+
+def test_random_feasible_designs():
+    rng = np.random.default_rng(42)
+    for n in (1, 2, 3):
+        for _ in range(4):
+            kp = rng.uniform(1.0, 200.0, n)
+            kv = rng.uniform(1.0, 40.0, n)
+            M = rng.normal(size=(2 * n, 2 * n))
+            Q = M @ M.T + rng.uniform(0.1, 10.0) * np.eye(2 * n)
+            rho2 = rng.uniform(0.2, 5.0)
+            S = rng.normal(size=(n, n))
+            R = S @ S.T + 0.05 * np.eye(n)
+            R = R / np.linalg.eigvalsh(R).max() * rho2 * rng.uniform(0.05, 0.9)  # R < rho2 I
+            R = 0.5 * (R + R.T)
+            d = design_hinf(kp, kv, Q, R, rho2)
+            _check_design(d, kp, kv, Q, R, rho2)
+
+
+def test_riccati_residual_detects_a_wrong_p():
+    d = design_hinf(**{k: STUDY[k] for k in ("kp", "kv", "Q", "R", "rho2")})
+    A, B = error_dynamics(STUDY["kp"], STUDY["kv"])
+    Q, R = np.diag(STUDY["Q"]), np.diag(STUDY["R"])
+    assert riccati_residual(A, B, Q, R, 1.0, 1.001 * d.P) > 1e-6
+    # the H-infinity term matters: the plain LQR P (rho2 -> inf) is not a solution
+    import scipy.linalg
+    P_lqr = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    assert riccati_residual(A, B, Q, R, 1.0, P_lqr) > 1e-6
+
+
+def test_attenuation_level_increases_p():
+    """A smaller rho^2 (stronger attenuation) needs a larger P (P(rho2) is monotone)."""
+    base = dict(kp=[100.0, 100.0], kv=[20.0, 20.0], Q=10.0 * np.eye(4), R=0.05 * np.eye(2))
+    P_small = design_hinf(rho2=0.1, **base).P
+    P_large = design_hinf(rho2=10.0, **base).P
+    assert np.linalg.eigvalsh(P_small - P_large).min() > 0
+
+
+@pytest.mark.parametrize("r, rho2", [(1.0, 1.0), (2.0, 1.0), (0.5, 0.4)])
+def test_r_not_below_rho2_is_infeasible(r, rho2):
+    with pytest.raises(InfeasibleDesignError) as err:
+        design_hinf([100.0, 100.0], [20.0, 20.0], 10.0 * np.eye(4), r * np.eye(2), rho2)
+    msg = str(err.value)
+    assert "infeasible" in msg
+    assert "r < rho^2" in msg
+    assert "Lower R or raise rho2" in msg  # says what to change
+
+
+@pytest.mark.parametrize("Q", [np.diag([10.0, 10.0, 10.0, -1.0]), np.diag([10.0, 10.0, 0.0, 10.0]),
+                               np.zeros(4), -np.eye(4)])
+def test_non_positive_definite_q_is_infeasible(Q):
+    with pytest.raises(InfeasibleDesignError, match="Q must be positive definite"):
+        design_hinf([100.0, 100.0], [20.0, 20.0], Q, 0.05 * np.eye(2), 1.0)
+
+
+@pytest.mark.parametrize("kp, kv", [([-100.0, 100.0], [20.0, 20.0]), ([100.0, 100.0], [20.0, -20.0]),
+                                    ([100.0, 100.0], [0.0, 20.0]), ([-1.0, -1.0], [-1.0, -1.0])])
+def test_non_positive_gains_are_infeasible(kp, kv):
+    with pytest.raises(InfeasibleDesignError, match="Kp and Kv must be positive definite"):
+        design_hinf(kp, kv, 10.0 * np.eye(4), 0.05 * np.eye(2), 1.0)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(Q=np.eye(3)), "Q must be 4x4"),
+    (dict(R=np.eye(3)), "R must be 2x2"),
+    (dict(R=np.array([[0.05, 0.01], [0.0, 0.05]])), "R must be symmetric"),
+    (dict(Q=np.full(4, np.nan)), "Q must be finite"),
+    (dict(R=np.diag([0.05, -0.05])), "R must be positive definite"),
+    (dict(rho2=0.0), "rho2 must be a finite positive number"),
+    (dict(rho2=float("inf")), "rho2 must be a finite positive number"),
+])
+def test_malformed_design_inputs_refused(kwargs, match):
+    args = dict(kp=[100.0, 100.0], kv=[20.0, 20.0], Q=10.0 * np.eye(4), R=0.05 * np.eye(2), rho2=1.0)
+    args.update(kwargs)
+    with pytest.raises(InfeasibleDesignError, match=match):
+        design_hinf(**args)
+
+
+def test_infeasible_error_is_a_value_error():
+    assert issubclass(InfeasibleDesignError, ValueError)
