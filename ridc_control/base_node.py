@@ -10,11 +10,12 @@ from dataclasses import dataclass
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ParamSpec", "SuiteNode", "NodeFailure", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
+__all__ = ["ParamSpec", "SuiteNode", "NodeFailure", "HotLoop", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
 
 # Reliable and deep enough that a recorder or a slow reader loses nothing of a 1 kHz stream.
 RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -58,6 +59,60 @@ class ParamSpec:
         elif self.low is not None:
             d.additional_constraints = f"each value in [{self.low}, {self.high}]"
         return d
+
+
+class HotLoop:
+    """A lean spin loop for nodes driven by a few high-rate subscriptions.
+
+    rclpy's executor rebuilds a wait set over every entity of the node (six parameter services,
+    timers, ...) for each message, which costs several hundred microseconds per callback here.
+    This loop waits on the hot subscriptions only, takes their messages directly and calls the
+    callbacks; every ``slow_period`` seconds, and whenever it has been idle for a wait, it lets a
+    regular executor serve everything else (parameter services, timers, other subscriptions).
+    Callbacks run in this thread only, one at a time, in arrival order per subscription.
+    """
+
+    def __init__(self, node, subscriptions, slow_period=0.01, wait_timeout=0.005):
+        self.node = node
+        self.subs = list(subscriptions)
+        self.slow_period = slow_period
+        self.wait_ns = int(wait_timeout * 1e9)
+        self.executor = SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+        self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
+        self._last_slow = 0.0
+        self._monotonic = __import__("time").monotonic
+
+    def spin_once(self, timeout_ns=None):
+        """Wait for hot messages (up to ``timeout_ns``), handle all that are there; serve the rest
+        when due. Returns the number of hot messages handled."""
+        ws = self._ws
+        ws.clear_entities()
+        for sub in self.subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(self.wait_ns if timeout_ns is None else timeout_ns)
+        ready = ws.get_ready_entities("subscription")
+        handled = 0
+        if ready:
+            for sub in self.subs:
+                if sub.handle.pointer in ready:
+                    while True:
+                        with sub.handle:
+                            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        sub.callback(taken[0])
+                        handled += 1
+        now = self._monotonic()
+        if not handled or now - self._last_slow > self.slow_period:
+            self._last_slow = now
+            self.executor.spin_once(timeout_sec=0)
+        return handled
+
+    def spin(self):
+        ctx = self.node.context
+        while ctx.ok():
+            self.spin_once()
 
 
 def _plain(value):
@@ -143,8 +198,13 @@ class SuiteNode(Node):
     def validate(self, candidate: dict, names: list):
         return None
 
+    hot_subscriptions: list = []
+
     def spin(self):
-        rclpy.spin(self)
+        if self.hot_subscriptions:
+            HotLoop(self, self.hot_subscriptions).spin()
+        else:
+            rclpy.spin(self)
 
     def shutdown_hook(self):
         """Called once before the node is destroyed (flush, final status)."""

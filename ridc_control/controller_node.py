@@ -92,8 +92,9 @@ class ControllerNode(SuiteNode):
         self._lock = threading.Lock()
         self.pub_cmd = self.create_publisher(Float64MultiArray, TOPICS["commands"], RELIABLE_1K)
         self.pub_int = self.create_publisher(Float64MultiArray, TOPICS["internals"], RELIABLE_1K)
-        self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K)
-        self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, RELIABLE_1K)
+        subs = [self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K),
+                self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, RELIABLE_1K)]
+        self.hot_subscriptions = subs if self.mode == "lockstep" else []
         self.create_service(Trigger, "~/reset_adaptation", self.on_reset_adaptation)
         self._cmd = Float64MultiArray()
         self._int = Float64MultiArray()

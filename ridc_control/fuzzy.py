@@ -87,11 +87,14 @@ class FuzzyBasis:
 
     def _memberships(self, z):
         d = np.subtract.outer(z * self._inv_scale_flat, self.centres)
+        near = self._near(z)
+        if not near:  # |z - c| > 1e150 would square to inf, and inf - inf is nan
+            np.clip(d, -1e150, 1e150, out=d)
         d *= d
         d *= self._neg_inv_two_var
         # log-sum-exp per input: subtract the row maximum before exp. Skipped (same result to
-        # rounding) when every input lies where its nearest label's log-membership is > -300.
-        if not self._near(z):
+        # rounding) when every input lies where its nearest label's log-membership is > -145.
+        if not near:
             d -= d.max(axis=1, keepdims=True)
         np.exp(d, out=d)
         d /= d.sum(axis=1, keepdims=True)
@@ -245,7 +248,7 @@ class BoundEstimator:
         if self._uniform:
             self._o1, self._o2, self._onorm = o1, o2, norm
             return self._scale * float(o1 @ (self._W @ o2)) / norm
-        self._xi = np.multiply.outer(o1, o2).ravel() / norm
+        self._xi = (np.multiply.outer(o1, o2).ravel() if h else o2) / norm
         return float(self._theta @ self._xi)
 
     def update(self, s_norm):

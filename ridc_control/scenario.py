@@ -173,7 +173,8 @@ def build_law(p, name=None, model=None, design=None, basis=None) -> ControlLaw:
     name = name or _get(p, "law", "controller")
     design = design or build_design(p)
     basis = basis or build_basis(p, 2 * model.n)
-    return ControlLaw(name, model, p["kp"], p["kv"], _get(p, "dt", "controller"), design=design,
+    return ControlLaw(name, model, _get(p, "kp", "controller"), _get(p, "kv", "controller"),
+                      _get(p, "dt", "controller"), design=design,
                       basis=basis, lam=_get(p, "adaptation.lambda", "controller"),
                       L=_get(p, "adaptation.l", "controller"), eps_f=_get(p, "adaptation.eps_f", "controller"))
 

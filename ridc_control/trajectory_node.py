@@ -63,7 +63,7 @@ class TrajectoryNode(SuiteNode):
         self.dt_ns = int(round(p["dt"] * 1e9))
         self._last_tick = None
         if self.mode == "lockstep":
-            self.create_subscription(Clock, TOPICS["clock"], self.on_clock, RELIABLE_1K)
+            self.hot_subscriptions = [self.create_subscription(Clock, TOPICS["clock"], self.on_clock, RELIABLE_1K)]
         else:
             epoch = p["epoch"] if p["epoch"] > 0 else time.time()
             self.epoch_ns = int(round(epoch * 1e9))

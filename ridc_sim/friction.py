@@ -85,13 +85,18 @@ class PayloadDisturbance:
     """
 
     def __init__(self, amplitude, n=2, omega=1.0, phase=None):
-        self.amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (n,)).copy()
+        try:
+            self.amplitude = np.broadcast_to(np.asarray(amplitude, dtype=float), (n,)).copy()
+        except ValueError as exc:
+            raise FrictionParameterError(f"disturbance amplitude must be a scalar or {n} numbers, got {amplitude!r}") from exc
         if not np.all(np.isfinite(self.amplitude)):
             raise FrictionParameterError(f"disturbance amplitude must be finite, got {amplitude!r}")
         self.omega = float(omega)
         if phase is None:
             phase = [0.0 if i % 2 == 0 else math.pi / 2 for i in range(n)]
         self.phase = np.asarray(phase, dtype=float)
+        if self.phase.shape != (n,) or not np.all(np.isfinite(self.phase)):
+            raise FrictionParameterError(f"disturbance phase must be {n} finite numbers, got {phase!r}")
         self.n = n
         self._cos_form = (n == 2 and self.phase[0] == 0.0 and self.phase[1] == math.pi / 2)
 

@@ -97,6 +97,8 @@ class Plant:
         -------
         (q_next, v_next, tau_applied) : arrays of shape (n,).
         """
+        if not all(map(math.isfinite, tau)):
+            raise PlantDivergedError(t, q, v, f"non-finite torque {list(map(float, tau))} N m commanded")
         if self._fast:
             l1, l2 = self._lim2
             t1 = min(max(float(tau[0]), -l1), l1)
@@ -170,7 +172,7 @@ class Plant:
         else:
             def ext(tt):
                 d = dist(tt)
-                return tau1 + d[0], tau2 + d[1]
+                return tau1 + float(d[0]), tau2 + float(d[1])
         n_sub = self.substeps
         h = dt / n_sub
 

@@ -93,7 +93,8 @@ class PlantNode(SuiteNode):
         self.pub_state = self.create_publisher(JointState, TOPICS["joint_states"], RELIABLE_1K)
         self.pub_status = self.create_publisher(Float64MultiArray, TOPICS["plant_status"], 10)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], RELIABLE_1K) if self.mode == "lockstep" else None
-        self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
+        cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
+        self.hot_subscriptions = [cmd_sub] if self.mode == "lockstep" else []
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/start", self.on_start)
         self.dropped = 0

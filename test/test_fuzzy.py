@@ -166,9 +166,13 @@ def test_estimator_other_input_counts(n_inputs):
     _run_against_vector_formula(basis, 20.0, 2.0, 1e-2, seed=n_inputs)
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError, reason=(
-    "bug: BoundEstimator with a one-input FuzzyBasis: half = 0, both half-bases become mu[0], "
-    "so xi has labels**2 entries instead of labels and evaluate() fails with a shape mismatch"))
+def test_estimator_with_input_scale_and_per_label_sigma():
+    basis = FuzzyBasis(4, (-1.0, -0.5, 0.0, 0.5, 1.0), sigma=(0.2, 0.25, 0.3, 0.25, 0.2),
+                       input_scale=(1.0, 3.0, 0.5, 2.0))
+    est = _run_against_vector_formula(basis, 30.0, 1.0, 1e-3, steps=40, seed=7)
+    assert est._pair_logs is not None
+
+
 def test_estimator_single_input():
     basis = FuzzyBasis(1, (-1.0, 0.0, 1.0), 0.4)
     _run_against_vector_formula(basis, 20.0, 2.0, 1e-2, steps=8)

@@ -73,7 +73,6 @@ def _compare_fast_generic(arm, integrator, sign, dist, steps=150, seed=0):
     return worst
 
 
-# (exact sign + phased disturbance under rk4/euler: see the xfail test below, a known bug)
 _FAST_CASES = [(i, s, d) for i in INTEGRATORS for s in ("tanh", "sign") for d in ("none", "paper_form", "phased")
                if not (s == "sign" and d == "phased" and i != "moreau")]
 
@@ -84,9 +83,6 @@ def test_fast_path_equals_generic_path(arm, integrator, sign, dist_name):
     assert worst < 1e-12
 
 
-@pytest.mark.xfail(strict=True, raises=TypeError, reason=(
-    "bug: Plant._step_two_link with friction sign='sign' and a PayloadDisturbance whose phases are "
-    "not (0, pi/2): ext() returns numpy float64, so sg() computes numpy bool - numpy bool -> TypeError"))
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])
 def test_fast_path_exact_sign_with_phased_disturbance(arm, integrator):
     worst = _compare_fast_generic(arm, integrator, "sign", _disturbances()["phased"])
@@ -297,10 +293,7 @@ def _assert_diverged_message(err, t_expected):
 
 @pytest.mark.parametrize("integrator", [
     "rk4", "euler",
-    pytest.param("moreau", marks=pytest.mark.xfail(strict=True, raises=ArithmeticError, reason=(
-        "bug: with integrator='moreau' a NaN torque reaches coulomb_step/_coulomb_step_2, whose "
-        "comparisons all fail on NaN: it raises ArithmeticError 'the matrix is not positive "
-        "definite' (no time, no state) instead of PlantDivergedError"))),
+    "moreau",
 ])
 @pytest.mark.parametrize("fast", [True, False])
 def test_nan_torque_raises(arm, integrator, fast):
@@ -309,7 +302,7 @@ def test_nan_torque_raises(arm, integrator, fast):
                   torque_limit=[40.0, 40.0], integrator=integrator, substeps=2)
     with pytest.raises(PlantDivergedError) as err:
         plant.step(np.array([4.0, 4.0]), np.zeros(2), np.array([float("nan"), 0.0]), 0.25, 1e-3)
-    _assert_diverged_message(err, 0.251)
+    _assert_diverged_message(err, 0.25)  # reported at the step that was commanded the NaN
     assert "non-finite" in str(err.value)
 
 
