@@ -4,8 +4,10 @@ candidate parameter set before it is accepted, stamps in integer nanoseconds, Qo
 from __future__ import annotations
 
 import array
+import ctypes
 import math
 import signal
+import time
 from dataclasses import dataclass
 
 import rclpy
@@ -15,7 +17,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ParamSpec", "SuiteNode", "NodeFailure", "HotLoop", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
+__all__ = ["ParamSpec", "SuiteNode", "NodeFailure", "HotLoop", "DeadlineLoop", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
 
 # Reliable and deep enough that a recorder or a slow reader loses nothing of a 1 kHz stream.
 RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -79,13 +81,19 @@ class HotLoop:
         self.wait_ns = int(wait_timeout * 1e9)
         self.executor = SingleThreadedExecutor(context=node.context)
         self.executor.add_node(node)
-        self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
+        self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle) if self.subs else None
         self._last_slow = 0.0
-        self._monotonic = __import__("time").monotonic
+        self._monotonic = time.monotonic
 
-    def spin_once(self, timeout_ns=None):
+    def spin_once(self, timeout_ns=None, serve_slow=True):
         """Wait for hot messages (up to ``timeout_ns``), handle all that are there; serve the rest
-        when due. Returns the number of hot messages handled."""
+        when due (and ``serve_slow``). Returns the number of hot messages handled."""
+        if not self.subs:
+            time.sleep((self.wait_ns if timeout_ns is None else timeout_ns) * 1e-9)
+            if serve_slow:
+                self._last_slow = self._monotonic()
+                self.executor.spin_once(timeout_sec=0)
+            return 0
         ws = self._ws
         ws.clear_entities()
         for sub in self.subs:
@@ -103,6 +111,8 @@ class HotLoop:
                             break
                         sub.callback(taken[0])
                         handled += 1
+        if not serve_slow:
+            return handled
         now = self._monotonic()
         if not handled or now - self._last_slow > self.slow_period:
             self._last_slow = now
@@ -113,6 +123,70 @@ class HotLoop:
         ctx = self.node.context
         while ctx.ok():
             self.spin_once()
+
+    def take_until(self, deadline, spin_margin=250e-6):
+        """Handle hot messages as they come until the monotonic time ``deadline``; the last
+        ``spin_margin`` seconds are slept, since a wait set's timeout is coarser than a sleep."""
+        mono = self._monotonic
+        while True:
+            remaining = deadline - mono()
+            if remaining <= spin_margin:
+                break
+            self.spin_once(int((remaining - spin_margin) * 1e9), serve_slow=False)
+        remaining = deadline - mono()
+        if remaining > 0:
+            time.sleep(remaining)
+
+
+def set_timer_slack(ns=1000):
+    """Ask Linux for a 1 us timer slack (default 50 us) so that sleeps end on time."""
+    try:
+        ctypes.CDLL(None).prctl(29, int(ns), 0, 0, 0)  # PR_SET_TIMERSLACK
+    except (OSError, AttributeError):
+        pass
+
+
+class DeadlineLoop:
+    """Call ``on_tick(k)`` at absolute deadlines start + k * period (no drift), handling the hot
+    subscriptions while waiting and the node's other entities between ticks.
+
+    Statistics: ``periods_us`` (actual tick-to-tick times), ``overruns`` (ticks that ended after
+    the next deadline; the loop then skips the deadlines already passed).
+    """
+
+    def __init__(self, node, subscriptions, period, on_tick, slow_period=0.01, hot=None):
+        self.node = node
+        self.hot = hot or HotLoop(node, subscriptions, slow_period=slow_period)
+        self.period = float(period)
+        self.on_tick = on_tick
+        self.overruns = 0
+        self.last_period_us = 0.0
+        self.running = True
+
+    def spin(self):
+        set_timer_slack()
+        ctx = self.node.context
+        mono = time.monotonic
+        start = mono() + self.period
+        k = 0
+        last = None
+        while ctx.ok() and self.running and not self.node.loop_should_stop():
+            deadline = start + k * self.period
+            self.hot.take_until(deadline)
+            now = mono()
+            if last is not None:
+                self.last_period_us = (now - last) * 1e6
+            last = now
+            self.on_tick(k)
+            k += 1
+            end = mono()
+            if end > start + k * self.period:
+                self.overruns += 1
+                k = int((end - start) / self.period) + 1
+            # parameters, services, timers: right after a tick, where the slack is
+            if end - self.hot._last_slow > self.hot.slow_period:
+                self.hot._last_slow = end
+                self.hot.executor.spin_once(timeout_sec=0)
 
 
 def _plain(value):
@@ -192,13 +266,17 @@ class SuiteNode(Node):
             reason = str(exc)
             self.get_logger().warning(f"rejected {', '.join(names)}: {reason}")
             return SetParametersResult(successful=False, reason=reason)
-        self.apply(built, names)
+        self.apply(built, names, candidate)
         return SetParametersResult(successful=True)
 
     def validate(self, candidate: dict, names: list):
         return None
 
     hot_subscriptions: list = []
+
+    def loop_should_stop(self) -> bool:
+        """A DeadlineLoop run by this node ends when this returns True."""
+        return False
 
     def spin(self):
         if self.hot_subscriptions:
@@ -215,8 +293,8 @@ class SuiteNode(Node):
         self.exit_code = 1
         raise NodeFailure(reason)
 
-    def apply(self, built, names: list):
-        pass
+    def apply(self, built, names: list, candidate: dict):
+        """Take ``built`` into use; ``candidate`` holds every parameter's new value."""
 
 
 def run_node(factory, args=None):

@@ -19,7 +19,6 @@ stamp; ``realtime`` runs its own loop at 1/dt on absolute deadlines using the la
 from __future__ import annotations
 
 import array
-import ctypes
 import math
 import sys
 import threading
@@ -32,7 +31,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .base_node import RELIABLE_1K, TOPICS, ParamSpec, SuiteNode, run_node, stamp_ns
+from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, SuiteNode, run_node, stamp_ns
 from .laws import LAWS
 from .scenario import build_law, load_scenario
 
@@ -94,6 +93,7 @@ class ControllerNode(SuiteNode):
         self.pub_int = self.create_publisher(Float64MultiArray, TOPICS["internals"], RELIABLE_1K)
         subs = [self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K),
                 self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, RELIABLE_1K)]
+        self._subs = subs
         self.hot_subscriptions = subs if self.mode == "lockstep" else []
         self.create_service(Trigger, "~/reset_adaptation", self.on_reset_adaptation)
         self._cmd = Float64MultiArray()
@@ -108,11 +108,8 @@ class ControllerNode(SuiteNode):
         self.period_us = 0.0
         self._last_step_mono = None
         self.steps = 0
-        self._running = True
-        if self.mode == "realtime":
-            self.latest_desired = None
-            self._thread = threading.Thread(target=self.realtime_loop, name="control-loop", daemon=True)
-            self._thread.start()
+        self.latest_desired = None
+        self._cache_limits(p)
         self.get_logger().info(f"controller ready: law {self.law.name}, mode {self.mode}, dt {self.law.dt * 1e3:g} ms")
 
     # --- parameters -----------------------------------------------------------------------
@@ -128,7 +125,12 @@ class ControllerNode(SuiteNode):
             law.estimator.theta = old.estimator.theta
         return law
 
-    def apply(self, law, names):
+    def _cache_limits(self, p):
+        # read once per change, not per step: get_parameter() costs microseconds
+        self._limits = (p["max_position"], p["max_velocity"], p["state_timeout"], p["publish_internals"])
+
+    def apply(self, law, names, candidate):
+        self._cache_limits(candidate)
         with self._lock:
             self._pending = law
         self.get_logger().info(f"accepted {', '.join(names)}: law {law.name} from the next control step")
@@ -184,10 +186,10 @@ class ControllerNode(SuiteNode):
 
     def _state_fault(self, q, qd):
         for x in q:
-            if not math.isfinite(x) or abs(x) > self.get_parameter("max_position").value:
+            if not math.isfinite(x) or abs(x) > self._limits[0]:
                 return f"joint position {q.tolist()} rad is non-finite or beyond max_position"
         for x in qd:
-            if not math.isfinite(x) or abs(x) > self.get_parameter("max_velocity").value:
+            if not math.isfinite(x) or abs(x) > self._limits[1]:
                 return f"joint velocity {qd.tolist()} rad/s is non-finite or beyond max_velocity"
         return None
 
@@ -215,7 +217,7 @@ class ControllerNode(SuiteNode):
         self.pub_cmd.publish(self._cmd)
         t1 = time.monotonic()
         self.steps += 1
-        if self.get_parameter("publish_internals").value:
+        if self._limits[3]:
             n = self.n
             vals = [ns * 1e-9]
             if out is not None:
@@ -226,44 +228,26 @@ class ControllerNode(SuiteNode):
             self._int.data = array.array("d", vals)
             self.pub_int.publish(self._int)
 
-    def realtime_loop(self):
-        """Fixed-rate loop on absolute deadlines (no drift): deadline_k = start + k * dt."""
-        try:  # 1 us timer slack: the default 50 us would show up as period jitter
-            ctypes.CDLL(None).prctl(29, 1, 0, 0, 0)  # PR_SET_TIMERSLACK
-        except (OSError, AttributeError):
-            pass
-        dt = self.law.dt
-        start = time.monotonic()
-        k = 0
-        last = None
-        timeout = self.get_parameter("state_timeout").value
-        while self._running and rclpy.ok():
-            k += 1
-            deadline = start + k * dt
-            now = time.monotonic()
-            if deadline - now > 0:
-                time.sleep(deadline - now)
-            t = time.monotonic()
-            if last is not None:
-                self.period_us = (t - last) * 1e6
-            last = t
-            st, des = self.state, self.latest_desired
-            if st is None or des is None:
-                continue
-            fault = None
-            if t - st[3] > timeout or t - des[2] > timeout:
-                fault = f"stale input: state {1e3 * (t - st[3]):.1f} ms, desired {1e3 * (t - des[2]):.1f} ms old"
-            try:
-                self.control(st, des[1], fault)
-            except Exception as exc:  # never let the loop die silently
-                self.get_logger().error(f"control step failed: {exc}")
-            if time.monotonic() > start + (k + 1) * dt:
-                self.overruns += 1
-                missed = int((time.monotonic() - start) / dt) - k
-                k += max(missed, 0)  # skip the deadlines already passed
+    def spin(self):
+        if self.mode == "lockstep":
+            return super().spin()
+        self.rt_loop = DeadlineLoop(self, self._subs, self.law.dt, self.realtime_tick)
+        self.rt_loop.spin()
+
+    def realtime_tick(self, k):
+        """One control step on the latest samples; stale or missing input -> zero torque."""
+        loop = self.rt_loop
+        self.period_us, self.overruns = loop.last_period_us, loop.overruns
+        st, des = self.state, self.latest_desired
+        if st is None or des is None:
+            return
+        now = time.monotonic()
+        fault = None
+        if now - st[3] > self._limits[2] or now - des[2] > self._limits[2]:
+            fault = f"stale input: state {1e3 * (now - st[3]):.1f} ms, desired {1e3 * (now - des[2]):.1f} ms old"
+        self.control(st, des[1], fault)
 
     def shutdown_hook(self):
-        self._running = False
         self.get_logger().info(f"controller stopping after {self.steps} steps, {self.refusals} refused, "
                                f"{self.overruns} overruns")
 

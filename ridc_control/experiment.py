@@ -247,12 +247,16 @@ class _Monitor:
         """Handle what arrives within ``seconds``; returns the number of samples handled."""
         return self.loop.spin_once(int(seconds * 1e9))
 
-    def drain(self, quiet_for=0.1, limit=10.0):
-        """Handle samples still in flight until none arrived for ``quiet_for`` seconds."""
+    def drain(self, quiet_for=0.2, limit=10.0):
+        """Handle samples still in flight until no /joint_states sample arrived for ``quiet_for``
+        seconds (the plant stops publishing when the run is complete)."""
         end = time.monotonic() + limit
         last = time.monotonic()
+        count = len(self.states)
         while time.monotonic() < end and time.monotonic() - last < quiet_for:
-            if self.spin(0.02):
+            self.spin(0.02)
+            if len(self.states) != count:
+                count = len(self.states)
                 last = time.monotonic()
 
     def node_names(self):
@@ -324,9 +328,6 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
     params["trajectory"].update(mode=cfg.mode, dt=dt)
     use_sim = cfg.mode == "lockstep"
-    if cfg.mode == "realtime":
-        epoch = time.time() + 0.0  # set again just before start (below) for plant and trajectory
-        params["plant"]["epoch"] = params["trajectory"]["epoch"] = epoch
     for s in cfg.sets:
         if s.node not in ("plant", "controller", "trajectory"):
             raise ExperimentError(f"--set names node {s.node!r}; expected plant, controller or trajectory")
@@ -381,6 +382,12 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                                       + (f"; missing nodes: {sorted(missing)}" if missing else ""))
             monitor.loop.executor.spin_once(timeout_sec=0.05)
             if want <= monitor.node_names():
+                if cfg.mode == "realtime":  # one time origin for the plant and the trajectory
+                    epoch = time.time() + 0.5
+                    for node in ("trajectory", "plant"):
+                        bad = {k: r for k, (ok, r) in monitor.set_parameters(node, {"epoch": epoch}).items() if not ok}
+                        if bad:
+                            raise ExperimentError(f"/{node} refused the epoch: {bad}")
                 res = monitor.call(Trigger, "/plant/start", Trigger.Request())
                 started = res.success
                 if not started:
@@ -459,9 +466,19 @@ def _metrics_from_samples(monitor, trajectory, summary) -> dict:
         raise ExperimentError("no /joint_states samples were received")
     des = {ns: (q, v) for ns, q, v in monitor.desired}
     states = sorted({s[0]: s for s in monitor.states}.values())
-    paired = [(s, des[s[0]]) for s in states if s[0] in des]
+    if summary["mode"] == "lockstep":  # the same stamps: exact pairs
+        paired = [(s, des[s[0]]) for s in states if s[0] in des]
+    else:  # independent clocks: the desired stream interpolated at the state stamps
+        dk = np.array(sorted(des))
+        dq = np.array([des[k][0] for k in dk])
+        dv = np.array([des[k][1] for k in dk])
+        states = [s for s in states if dk.size and dk[0] <= s[0] <= dk[-1]]
+        ts = np.array([s[0] for s in states], dtype=float)
+        iq = np.column_stack([np.interp(ts, dk, dq[:, j]) for j in range(dq.shape[1])]) if states else []
+        iv = np.column_stack([np.interp(ts, dk, dv[:, j]) for j in range(dv.shape[1])]) if states else []
+        paired = [(s, (iq[i], iv[i])) for i, s in enumerate(states)]
     if not paired:
-        raise ExperimentError("no /joint_states sample had a /desired_state sample of the same stamp")
+        raise ExperimentError("no /joint_states sample could be paired with a /desired_state sample")
     t = np.array([s[0] for s, _ in paired]) * 1e-9
     t = t - t[0] if summary["mode"] == "realtime" else t
     q = np.array([s[1] for s, _ in paired])

@@ -14,7 +14,7 @@ import time
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .base_node import RELIABLE_1K, TOPICS, ParamSpec, SuiteNode, ns_to_stamp, run_node, stamp_ns
+from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, SuiteNode, ns_to_stamp, run_node, stamp_ns
 from .scenario import build_trajectory, load_scenario
 from .trajectories import TRAJECTORIES
 
@@ -67,14 +67,16 @@ class TrajectoryNode(SuiteNode):
         else:
             epoch = p["epoch"] if p["epoch"] > 0 else time.time()
             self.epoch_ns = int(round(epoch * 1e9))
-            self.create_timer(p["dt"], self.on_timer)
+            self._period = p["dt"]
         self.get_logger().info(f"trajectory ready: {p['trajectory']}, mode {self.mode}")
 
     def validate(self, candidate, names):
         return build_trajectory(candidate)
 
-    def apply(self, trajectory, names):
+    def apply(self, trajectory, names, candidate):
         self.trajectory = trajectory
+        if "epoch" in names and self.mode == "realtime":
+            self.epoch_ns = int(round((candidate["epoch"] or time.time()) * 1e9))
         self.get_logger().info(f"trajectory changed ({', '.join(names)})")
 
     def publish_sample(self, ns, t):
@@ -97,7 +99,12 @@ class TrajectoryNode(SuiteNode):
         self.publish_sample(nxt, nxt * 1e-9)
         self._last_tick = ns
 
-    def on_timer(self):
+    def spin(self):
+        if self.mode == "lockstep":
+            return super().spin()
+        DeadlineLoop(self, [], self._period, self.on_tick).spin()
+
+    def on_tick(self, _k):
         ns = time.time_ns()
         self.publish_sample(ns, (ns - self.epoch_ns) * 1e-9)
 

@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from ridc_control.base_node import (RELIABLE_1K, TOPICS, NodeFailure, ParamSpec, SuiteNode,
+from ridc_control.base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
                                     ns_to_stamp, run_node)
 from ridc_control.scenario import build_plant, initial_state, load_scenario
 
@@ -74,7 +74,8 @@ def plant_specs(defaults: dict):
         ParamSpec("pause_at", [-1.0], "lockstep: simulated times [s] at which the run pauses before publishing "
                   "that step, until ~/start is called (deterministic scheduled changes); negative = none",
                   low=-1.0, high=1e7, fixed_length=False),
-        ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0; 0 = when the run starts",
+        ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0 (may lie up to a minute "
+                  "ahead: stepping starts then); 0 = when the run starts",
                   low=0.0, high=1e10),
     ]
 
@@ -93,8 +94,8 @@ class PlantNode(SuiteNode):
         self.pub_state = self.create_publisher(JointState, TOPICS["joint_states"], RELIABLE_1K)
         self.pub_status = self.create_publisher(Float64MultiArray, TOPICS["plant_status"], 10)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], RELIABLE_1K) if self.mode == "lockstep" else None
-        cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
-        self.hot_subscriptions = [cmd_sub] if self.mode == "lockstep" else []
+        self.cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
+        self.hot_subscriptions = [self.cmd_sub]
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/start", self.on_start)
         self.dropped = 0
@@ -114,9 +115,6 @@ class PlantNode(SuiteNode):
         self._status = Float64MultiArray()
         self._status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS), size=len(STATUS_FIELDS), stride=len(STATUS_FIELDS))]
         self.create_timer(0.1, self.on_housekeeping)
-        if self.mode == "realtime":
-            self.rt_timer = self.create_timer(self.dt, self.on_realtime_tick)
-            self.rt_timer.cancel()
         self.get_logger().info(
             f"plant ready: mode {self.mode}, dt {self.dt * 1e3:g} ms, {self.plant.integrator} x{self.plant.substeps}, "
             f"torque limit {self.plant.torque_limit.tolist()} N m, q0 {self.q.tolist()}")
@@ -125,7 +123,7 @@ class PlantNode(SuiteNode):
     def validate(self, candidate, names):
         return build_plant(candidate)  # raises ValueError with the reason
 
-    def apply(self, built, names):
+    def apply(self, built, names, candidate):
         self.plant = built
         self.get_logger().info(f"plant parameters changed: {', '.join(names)}")
 
@@ -143,10 +141,9 @@ class PlantNode(SuiteNode):
         self.epoch_ns = int(round((epoch if epoch > 0 else self.t0_wall) * 1e9))
         if self.mode == "lockstep":
             self.publish_step()
-        else:
-            self.t0_mono = time.monotonic()
-            self.last_cmd_wall = time.monotonic()
-            self.rt_timer.reset()
+        else:  # the realtime loop in spin() takes over; step 0 is at the epoch (maybe ahead)
+            self.t0_mono = time.monotonic() + (self.epoch_ns * 1e-9 - time.time())
+            self.last_cmd_wall = max(time.monotonic(), self.t0_mono)
         self.get_logger().info(f"run started ({self.mode}, duration {self.get_parameter('duration').value:g} s)")
 
     def on_start(self, request, response):
@@ -281,10 +278,24 @@ class PlantNode(SuiteNode):
         self.pub_state.publish(m)
 
     # --- realtime -----------------------------------------------------------------------------
-    def on_realtime_tick(self):
+    def spin(self):
+        hot = HotLoop(self, self.hot_subscriptions)
+        ctx = self.context
+        while ctx.ok():
+            if self.mode == "realtime" and self.started and not self.done:
+                DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=hot).spin()
+            else:
+                hot.spin_once()
+
+    def loop_should_stop(self):
+        return self.done or not self.started
+
+    def on_realtime_tick(self, _k):
         if not self.started or self.done:
             return
         now = time.monotonic()
+        if now < self.t0_mono:
+            return
         due = int((now - self.t0_mono) / self.dt)
         n = self.n_steps()
         if n is not None:
@@ -310,7 +321,6 @@ class PlantNode(SuiteNode):
         if stepped:
             self._publish_state(self.epoch_ns + self.k * self.dt_ns)
         if n is not None and self.k >= n:
-            self.rt_timer.cancel()
             self.finish()
 
 

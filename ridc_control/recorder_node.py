@@ -1,0 +1,389 @@
+"""``recorder``: records topics into a rosbag2 (Jazzy) MCAP bag directory, like
+``ros2 bag record -s mcap``, without rosbag2.
+
+    ros2 run ridc_control recorder_node --ros-args -p bag:=runs/ffc \\
+        -p metadata_json:='{"law": "ffc", "scenario": "study"}' [-p use_sim_time:=true]
+
+Parameters (all read-only): ``bag`` (output directory; default ``rosbag2_<date>-<time>``),
+``topics`` (default: the node suite's topics; a topic whose type is not known is subscribed
+once it appears in the graph), ``metadata_json`` (JSON object str -> str, stored as the MCAP
+metadata record ``ridc_control`` and as metadata.yaml ``custom_data``), ``qos_depth``
+(subscription history depth), ``flush_period`` [s] (the longest time data stays in memory:
+a killed recorder loses at most this much), ``poll_period`` [s].
+
+How it keeps up with several 1 kHz streams on a small machine: the subscriptions take raw
+CDR bytes (no deserialization) and sit in a callback group the executor never runs; a timer
+on the steady clock drains every subscription's queue each ``poll_period``, so the executor's
+per-callback overhead is paid per poll, not per message. Messages get ``log_time`` = their
+receive time on the node's clock (with ``use_sim_time``: the latest /clock value received
+before them) and ``publish_time`` = the publisher's source timestamp. SIGINT and SIGTERM
+drain what has arrived and finish the bag (summary, statistics, metadata.yaml).
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import struct
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
+
+from .bag import BagWriteError, BagWriter, MsgDefError
+
+__all__ = ["Recorder", "RecorderError", "DEFAULT_TOPICS", "KNOWN_TYPES", "main"]
+
+KNOWN_TYPES = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/desired_state": "trajectory_msgs/msg/JointTrajectory",
+    "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
+    "/controller/internals": "std_msgs/msg/Float64MultiArray",
+    "/plant/status": "std_msgs/msg/Float64MultiArray",
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
+    "/rosout": "rcl_interfaces/msg/Log",
+}
+DEFAULT_TOPICS = list(KNOWN_TYPES)
+_CLOCK = struct.Struct("<iI").unpack_from
+_MAX_BATCH = 50_000   # messages per poll, so that one poll never starves the executor
+
+
+class RecorderError(ValueError):
+    """Bad recorder parameters or an unwritable bag."""
+
+
+class _DrainedGroup(ReentrantCallbackGroup):
+    """Subscriptions in this group are never run by the executor (the recorder takes their
+    messages itself); their QoS event handlers are."""
+
+    def can_execute(self, entity) -> bool:
+        return not isinstance(entity, Subscription) and super().can_execute(entity)
+
+    def beginning_execution(self, entity) -> bool:
+        return not isinstance(entity, Subscription) and super().beginning_execution(entity)
+
+
+def _qos_dict(q: QoSProfile) -> dict:
+    """An rclpy QoS profile in the form of ridc_control.bag.qos_profile."""
+    def ns(d):
+        return int(d.nanoseconds)
+    return {"history": q.history.name.lower(), "depth": int(q.depth),
+            "reliability": q.reliability.name.lower(), "durability": q.durability.name.lower(),
+            "deadline": ns(q.deadline), "lifespan": ns(q.lifespan), "liveliness": q.liveliness.name.lower(),
+            "liveliness_lease_duration": ns(q.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+
+
+def _message_class(type_name: str):
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    if len(parts) != 3:
+        raise RecorderError(f"message type {type_name!r} is not pkg/msg/Type")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+    except (ImportError, AttributeError) as exc:
+        raise RecorderError(f"message type {type_name} is not installed ({exc})") from exc
+
+
+def parse_metadata_json(text: str) -> dict:
+    """A JSON object -> {str: str}; non-string values are kept as their JSON text."""
+    if not text.strip():
+        return {}
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise RecorderError(f"parameter metadata_json is not valid JSON ({exc}): {text[:80]!r}") from exc
+    if not isinstance(data, dict):
+        raise RecorderError(f"parameter metadata_json must be a JSON object, got {type(data).__name__}")
+    return {str(k): v if isinstance(v, str) else json.dumps(v) for k, v in data.items()}
+
+
+class _Entry:
+    __slots__ = ("topic", "type", "cls", "sub", "channel", "record", "last_seq", "gaps",
+                 "publishers", "best_effort", "resubscribe")
+
+    def __init__(self, topic, type_name, cls, record):
+        self.topic, self.type, self.cls, self.record = topic, type_name, cls, record
+        self.sub = None
+        self.channel = None
+        self.last_seq = None
+        self.gaps = 0
+        self.publishers = 0
+        self.best_effort = False
+        self.resubscribe = False
+
+
+class Recorder(Node):
+    """The recorder node; see the module doc. Call :meth:`close` before destroying it."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        try:
+            self._setup()
+        except (RecorderError, BagWriteError, MsgDefError) as exc:
+            self.destroy_node()
+            raise RecorderError(str(exc)) from exc
+
+    def _declare(self, name, default, description, ptype, **extra):
+        d = ParameterDescriptor(name=name, type=ptype, description=description, read_only=True, **extra)
+        return self.declare_parameter(name, default, d).value
+
+    def _setup(self):
+        bag = self._declare("bag", "", "output bag directory (created; must not exist or be empty); "
+                            "default rosbag2_<date>-<time> in the working directory",
+                            ParameterType.PARAMETER_STRING)
+        topics = self._declare("topics", DEFAULT_TOPICS, "topics to record; types of topics not in the "
+                               "node suite are discovered from the graph", ParameterType.PARAMETER_STRING_ARRAY)
+        meta_text = self._declare("metadata_json", "", "JSON object of str -> str stored in the bag "
+                                  "(MCAP metadata record 'ridc_control')", ParameterType.PARAMETER_STRING)
+        self.qos_depth = self._declare("qos_depth", 10000, "history depth of the (reliable) subscriptions",
+                                       ParameterType.PARAMETER_INTEGER,
+                                       integer_range=[IntegerRange(from_value=1, to_value=1_000_000, step=1)])
+        self.flush_period = self._declare("flush_period", 0.5, "s, longest time recorded data stays in "
+                                          "memory before it is written to the file",
+                                          ParameterType.PARAMETER_DOUBLE,
+                                          floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1.0)])
+        self.poll_period = self._declare("poll_period", 0.01, "s, how often the subscriptions are drained",
+                                         ParameterType.PARAMETER_DOUBLE,
+                                         floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.1)])
+        topics = list(dict.fromkeys(str(t) for t in topics))
+        for t in topics:
+            if not t.startswith("/"):
+                raise RecorderError(f"topic names must be absolute, got {t!r}")
+        metadata = parse_metadata_json(meta_text)
+        if not bag:
+            bag = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.writer = BagWriter(bag, metadata=metadata)
+        self._group = _DrainedGroup()
+        self._entries: dict[str, _Entry] = {}
+        self._pending: list[str] = []
+        self._sim_ns = None
+        self._closed = False
+        self._last_flush = time.monotonic()
+        self._started = time.monotonic()
+        for t in topics:
+            if t in KNOWN_TYPES:
+                self._add(t, KNOWN_TYPES[t], record=True)
+            else:
+                self._pending.append(t)
+        if self.sim_time and "/clock" not in self._entries:
+            self._add("/clock", KNOWN_TYPES["/clock"], record=False)   # for log times only
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._poll_timer = self.create_timer(self.poll_period, self.poll, clock=steady)
+        self._discovery_timer = (self.create_timer(0.5, self._discover, clock=steady)
+                                 if self._pending else None)
+        self.get_logger().info(
+            f"recording {len(topics)} topics to bag {self.writer.path} (file {self.writer.mcap_path.name})"
+            + (f"; waiting for the types of {', '.join(self._pending)}" if self._pending else "")
+            + ("; log times in simulated time (/clock)" if self.sim_time else ""))
+
+    # -- subscriptions ----------------------------------------------------------------------
+
+    def _qos_for(self, entry: _Entry) -> QoSProfile:
+        # Reliable unless a publisher offers only best effort (a reliable request would not match).
+        best_effort = entry.best_effort
+        try:
+            infos = self.get_publishers_info_by_topic(entry.topic)
+        except Exception:
+            infos = []
+        if infos and any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+            best_effort = True
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.qos_depth,
+                          reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+    def _add(self, topic, type_name, record):
+        cls = _message_class(type_name)
+        entry = _Entry(topic, type_name, cls, record)
+        self._entries[topic] = entry
+        self._subscribe(entry)
+
+    def _subscribe(self, entry: _Entry):
+        events = SubscriptionEventCallbacks(incompatible_qos=lambda ev, e=entry: self._incompatible(e, ev))
+        entry.sub = self.create_subscription(entry.cls, entry.topic, lambda _m: None, self._qos_for(entry),
+                                             callback_group=self._group, event_callbacks=events, raw=True)
+
+    def _incompatible(self, entry: _Entry, _event):
+        if not entry.best_effort:
+            entry.resubscribe = True   # done in poll(), outside the subscription's own event handler
+
+    def _discover(self):
+        found = dict(self.get_topic_names_and_types())
+        for t in list(self._pending):
+            types = found.get(t)
+            if not types:
+                continue
+            if len(types) > 1:
+                self.get_logger().warn(f"topic {t} has several types {types}; recording {types[0]}")
+            self._pending.remove(t)
+            try:
+                self._add(t, types[0], record=True)
+                self.get_logger().info(f"found topic {t} ({types[0]}); recording it")
+            except RecorderError as exc:
+                self.get_logger().error(f"cannot record {t}: {exc}")
+        if not self._pending and self._discovery_timer is not None:
+            self._discovery_timer.cancel()
+
+    def _register(self, entry: _Entry):
+        infos = []
+        try:
+            infos = self.get_publishers_info_by_topic(entry.topic)
+        except Exception:
+            pass
+        infos = [i for i in infos if i.topic_type == entry.type]
+        entry.publishers = len(infos)
+        qos = [_qos_dict(i.qos_profile) for i in infos]
+        hashes = {str(i.topic_type_hash) for i in infos if str(getattr(i, "topic_type_hash", "")).startswith("RIHS01_")}
+        entry.channel = self.writer.add_topic(entry.topic, entry.type, qos,
+                                              hashes.pop() if len(hashes) == 1 else None)
+
+    # -- the data path ----------------------------------------------------------------------
+
+    def _drain_one(self, entry: _Entry, batch, limit=_MAX_BATCH):
+        handle = entry.sub.handle
+        take = handle.take_message
+        cls = entry.cls
+        append = batch.append
+        n = 0
+        with handle:
+            while n < limit:
+                r = take(cls, True)
+                if r is None:
+                    break
+                info = r[1]
+                append((info["received_timestamp"], n, entry, r[0], info["source_timestamp"],
+                        info.get("publication_sequence_number")))
+                n += 1
+        return n
+
+    def poll(self):
+        """Take everything that has arrived, write it in receive order, flush when due."""
+        if self._closed:
+            return
+        batch: list = []
+        for entry in list(self._entries.values()):
+            self._drain_one(entry, batch)
+            if entry.resubscribe:
+                self.get_logger().warn(f"a publisher of {entry.topic} offers best-effort QoS only: "
+                                       "re-subscribing best effort (messages may be lost)")
+                self.destroy_subscription(entry.sub)
+                entry.best_effort, entry.resubscribe = True, False
+                self._subscribe(entry)
+        if batch:
+            batch.sort(key=lambda m: (m[0], m[1]))
+            self._write(batch)
+        now = time.monotonic()
+        if now - self._last_flush >= self.flush_period:
+            self._last_flush = now
+            self.writer.flush()
+
+    def _write(self, batch):
+        write = self.writer.write
+        sim = self.sim_time
+        if sim and self._sim_ns is None:
+            self._sim_ns = self.get_clock().now().nanoseconds
+        for recv, _n, entry, data, src, seq in batch:
+            if sim:
+                if entry.topic == "/clock" and len(data) >= 12 and data[1] == 1:
+                    sec, nsec = _CLOCK(data, 4)
+                    self._sim_ns = sec * 1_000_000_000 + nsec
+                log_time = self._sim_ns
+            else:
+                log_time = recv
+            if not entry.record:
+                continue
+            if entry.channel is None:
+                self._register(entry)
+            if seq is not None:
+                if entry.last_seq is not None and seq > entry.last_seq + 1:
+                    entry.gaps += seq - entry.last_seq - 1
+                entry.last_seq = seq
+            write(entry.channel, data, log_time, src, seq or 0)
+
+    def close(self):
+        """Drain what has arrived and finish the bag. Idempotent."""
+        if self._closed:
+            return
+        try:
+            if rclpy.ok(context=self.context):
+                self.poll()
+        except Exception as exc:  # the context went away under us: keep what was written
+            print(f"[recorder] final drain failed: {exc}", file=sys.stderr, flush=True)
+        self._closed = True
+        for entry in self._entries.values():   # topics that got no message are listed too
+            if entry.record and entry.channel is None:
+                try:
+                    self._register(entry)
+                except Exception:
+                    pass
+        self.writer.close()
+        counts = self.writer.counts
+        total = sum(counts.values())
+        wall = time.monotonic() - self._started
+        lines = ", ".join(f"{t} {n}" for t, n in counts.items())
+        gaps = {e.topic: e.gaps for e in self._entries.values() if e.gaps and e.publishers == 1}
+        msg = f"bag {self.writer.path} closed: {total} messages in {wall:.1f} s ({lines})"
+        if gaps:
+            msg += ("; publisher sequence gaps (messages not received): "
+                    + ", ".join(f"{t} {n}" for t, n in gaps.items()))
+        try:
+            self.get_logger().info(msg)
+        except Exception:
+            print(f"[recorder] {msg}", file=sys.stderr, flush=True)
+
+    def spin(self):
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            executor.spin()
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=0)
+
+
+def _sigterm(_signum, _frame):
+    raise KeyboardInterrupt
+
+
+def main(args=None):
+    """Jazzy main(): init, spin until Ctrl-C / SIGTERM / shutdown, finish the bag, exit."""
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, _sigterm)   # SIGTERM (a launcher's stop) behaves like Ctrl-C
+    node = None
+    code = 0
+    try:
+        node = Recorder()
+        node.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RecorderError as exc:
+        print(f"[ERROR] [recorder]: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        # a second Ctrl-C must not cut the bag short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            try:
+                node.close()
+            except Exception as exc:
+                print(f"[ERROR] [recorder]: closing the bag failed: {exc}", file=sys.stderr, flush=True)
+                code = 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
