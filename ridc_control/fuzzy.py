@@ -10,6 +10,7 @@ universe of discourse (the arm starts at q = 4 rad, where every Gaussian underfl
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 from scipy.linalg.blas import dger as _dger
@@ -165,13 +166,14 @@ class BoundEstimator:
         self._half = half
         self._m1 = basis.n_labels ** half
         self._m2 = basis.n_labels ** (basis.n_inputs - half)
-        self._pair_logs, self._pair_offset = self._pair_log_matrix() if self._uniform else (None, None)
+        self._pair_logs = self._pair_log_matrix() if self._uniform else None
+        self._unit_scale = bool(np.all(basis.input_scale == 1.0))
         self._split = np.array([0, self._m1])
         self._inv_scale = [float(v) for v in basis._inv_scale_flat]
         self.reset()
 
     def _pair_log_matrix(self):
-        """G (M1 + M2, 2m) and g0 with log o = G [x; x^2] + g0 for the two half-bases."""
+        """G (M1 + M2, 2m + 1) with log o = G [x; x^2; 1] for the two half-bases."""
         b = self.basis
         m = b.n_inputs
         k = b._inv_two_var          # 1 / (2 sigma_j^2) per label
@@ -187,12 +189,13 @@ class BoundEstimator:
                     off -= k[j] * c[j] * c[j]
                 rows.append(row)
                 offs.append(off)
-        return np.array(rows), np.array(offs)
+        return np.column_stack([np.array(rows), np.array(offs)])
 
     def reset(self):
         """Theta = 0."""
         self._scale = 1.0
         self._W = np.zeros((self._m1, self._m2), order="F")
+        self._W_flat = self._W.ravel(order="F")  # a view: dger updates W in place
         self._theta = np.zeros(self.basis.size)
         self._o1 = self._o2 = self._xi = None
 
@@ -210,13 +213,14 @@ class BoundEstimator:
             raise FuzzyParameterError(f"Theta must be {self.basis.size} finite numbers")
         self._scale = 1.0
         self._W = np.asfortranarray(value.reshape(self._m1, self._m2))
+        self._W_flat = self._W.ravel(order="F")
         self._theta = value.copy()
 
     def norm(self) -> float:
         """||Theta^||_2."""
         if self._uniform:
-            w = self._W.ravel(order="K")
-            return abs(self._scale) * float(np.sqrt(w @ w))
+            w = self._W_flat
+            return abs(self._scale) * math.sqrt(w @ w)
         return float(np.sqrt(self._theta @ self._theta))
 
     def evaluate(self, z) -> float:
@@ -229,9 +233,10 @@ class BoundEstimator:
             # Both half-bases in one matrix product: log o = G [x; x^2] + g0, exact algebra of
             # -(x - c)^2 / (2 sigma^2) summed over the inputs of each half (no under/overflow
             # inside the safe range, where the nearest label is within 17 sigma).
-            x = [zi * si for zi, si in zip(z, self._inv_scale)]
+            x = list(z) if self._unit_scale else [zi * si for zi, si in zip(z, self._inv_scale)]
             x += [xi * xi for xi in x]
-            o = np.exp(self._pair_logs @ x + self._pair_offset)
+            x.append(1.0)  # the constant column of G carries g0
+            o = np.exp(self._pair_logs @ x)
             s1, s2 = np.add.reduceat(o, self._split)
             o1, o2 = o[:self._m1], o[self._m1:]
             norm = float(s1 * s2)

@@ -35,6 +35,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 
@@ -358,8 +359,12 @@ def _sigterm(_signum, _frame):
 
 def main(args=None):
     """Jazzy main(): init, spin until Ctrl-C / SIGTERM / shutdown, finish the bag, exit."""
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, _sigterm)   # SIGTERM (a launcher's stop) behaves like Ctrl-C
+    # rclpy's own handlers would shut the context down on SIGINT, before the final drain could
+    # take what has already arrived: Ctrl-C raises KeyboardInterrupt instead (the poll timer
+    # wakes the executor within poll_period), and SIGTERM (a launcher's stop) does the same.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _sigterm)
     node = None
     code = 0
     try:

@@ -71,8 +71,8 @@ def simulate(plant: Plant, law: ControlLaw, trajectory, q0, qd0, duration, dt, p
     q = np.asarray(q0, dtype=float).copy()
     v = np.asarray(qd0, dtype=float).copy()
     law_step = law.step
-    plant_step = plant.step
     isfinite = math.isfinite
+    plant_step = plant.step
     wall0 = time.perf_counter()
     for k in range(n_steps + 1):
         tk = (k * dt_ns) * 1e-9

@@ -1,0 +1,422 @@
+"""``ridc-analyze``: the paper's metrics from recorded bags.
+
+    ridc-analyze BAG [BAG ...] [--json PATH] [--plot DIR] [--window START:END]
+
+For each bag: desired (/desired_state) and actual (/joint_states) samples are paired by stamp
+(exactly; nearest within half a period when the stamps of the two streams differ), and the
+Eq (39) metrics are computed per joint with :func:`ridc_control.metrics.run_metrics` over the
+whole run (or ``--window``) and the steady window t >= steady_start (the bag's ``ridc_control``
+metadata key ``steady_start``, else 2 pi). Torques are the applied ones, /joint_states effort
+(the effort of sample k+1 is tau_k). Also: command drops (/plant/status), loop statistics
+(/controller/internals: period, compute time and latency percentiles, overruns).
+
+Time t is measured from the first paired stamp (or from the metadata ``epoch`` [s], when set).
+``--json``: one object per bag, with the fields of ``ridc-sim --json`` (a list for several
+bags). Several bags also print a Table-1 style markdown table with the paper's values beside.
+``--plot DIR``: per bag ``<name>_tracking.png`` (position and velocity of each joint, desired
+vs actual) and ``comparison.png`` (tracking errors and torques of all bags).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .bag import BagError, BagWarning, load_bag
+from .metrics import PAPER_TABLE1, run_metrics
+
+__all__ = ["AnalysisError", "Run", "load_run", "analyze_run", "analyze", "format_report",
+           "format_table", "plot_runs", "parse_window", "main", "TOPICS"]
+
+TOPICS = {"actual": "/joint_states", "desired": "/desired_state", "commands": "/effort_controller/commands",
+          "internals": "/controller/internals", "status": "/plant/status"}
+LAW_TITLES = {"ffc": "FFC-based robust adaptive", "fbc": "FBC-based robust adaptive",
+              "afc": "Inverse dynamics + adaptive fuzzy", "idc": "Inverse dynamics controller"}
+
+
+class AnalysisError(ValueError):
+    """A bag lacks what the analysis needs."""
+
+
+@dataclass
+class Run:
+    """Paired samples of one bag. ``t`` (N,) s; ``q``, ``qd``, ``q_des``, ``qd_des`` (N, n) rad,
+    rad/s; ``tau`` (M, n) N m applied from ``t_tau`` (M,) s on (M = samples - 1)."""
+
+    name: str
+    path: Path
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_des: np.ndarray
+    qd_des: np.ndarray
+    tau: np.ndarray
+    t_tau: np.ndarray
+    meta: dict
+    pairing: str
+    unpaired: dict
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def law(self) -> str:
+        return self.meta.get("law", "") or self.name
+
+
+def _float(meta, key, default):
+    try:
+        v = float(meta[key])
+        return v if math.isfinite(v) else default
+    except (KeyError, TypeError, ValueError):
+        return default
+
+
+def _col(topic, key, bag_path, width=None):
+    try:
+        a = topic[key]
+    except KeyError as exc:
+        raise AnalysisError(f"bag {bag_path}: {exc.args[0]}") from None
+    if a.dtype == object or (width is not None and (a.ndim != 2 or a.shape[1] != width)):
+        shape = "varying" if a.dtype == object else a.shape
+        raise AnalysisError(f"bag {bag_path}: {topic.name} {key} has shape {shape}, expected (N, {width})")
+    return np.asarray(a, dtype=float) if a.dtype.kind == "f" else a
+
+
+def _pair(a_ns, d_ns):
+    """Indices (ia, id) pairing two stamp arrays, and the mode used."""
+    common, ia, id_ = np.intersect1d(a_ns, d_ns, return_indices=True)
+    if len(common) >= 0.9 * min(len(a_ns), len(d_ns)):
+        return ia, id_, "exact"
+    period = np.median(np.diff(a_ns)) if len(a_ns) > 1 else 0
+    j = np.clip(np.searchsorted(d_ns, a_ns), 1, max(len(d_ns) - 1, 1))
+    left, right = d_ns[j - 1], d_ns[np.minimum(j, len(d_ns) - 1)]
+    pick = np.where(np.abs(a_ns - left) <= np.abs(right - a_ns), j - 1, np.minimum(j, len(d_ns) - 1))
+    ok = np.abs(d_ns[pick] - a_ns) <= period / 2
+    ia = np.flatnonzero(ok)
+    id_ = pick[ok]
+    _, first = np.unique(id_, return_index=True)   # one actual sample per desired sample
+    return ia[first], id_[first], "nearest"
+
+
+def load_run(path, name=None) -> Run:
+    """Read a bag and pair its desired and actual samples (AnalysisError / BagError)."""
+    bag = load_bag(path, topics=list(TOPICS.values()))   # problems are issued as BagWarning
+    meta = bag.metadata
+    name = name or Path(bag.path).name.removesuffix(".mcap")
+    for key in ("actual", "desired"):
+        if TOPICS[key] not in bag or bag[TOPICS[key]].count == 0:
+            raise AnalysisError(f"bag {bag.path} has no {TOPICS[key]} messages: nothing to analyse")
+    js, des = bag[TOPICS["actual"]], bag[TOPICS["desired"]]
+    a_ns = js["stamp_ns"]
+    d_ns = des["stamp_ns"]
+    ao, do = np.argsort(a_ns, kind="stable"), np.argsort(d_ns, kind="stable")
+    a_ns, d_ns = a_ns[ao], d_ns[do]
+    pos = _col(js, "position", bag.path)
+    n = pos.shape[1] if pos.ndim == 2 else 0
+    if n == 0:
+        raise AnalysisError(f"bag {bag.path}: /joint_states position is empty")
+    q, qd, eff = pos[ao], _col(js, "velocity", bag.path, n)[ao], _col(js, "effort", bag.path, n)[ao]
+    q_des_all = _col(des, "positions", bag.path, n)[do]
+    qd_des_all = _col(des, "velocities", bag.path, n)[do]
+    ia, id_, mode = _pair(a_ns, d_ns)
+    if len(ia) == 0:
+        raise AnalysisError(f"bag {bag.path}: no /joint_states stamp matches a /desired_state stamp")
+    epoch = _float(meta, "epoch", 0.0)
+    t0 = int(round(epoch * 1e9)) if epoch > 0 else int(a_ns[ia[0]])
+    t = (a_ns[ia] - t0) * 1e-9
+    tau = eff[1:]
+    t_tau = (a_ns[:-1] - t0) * 1e-9
+    run = Run(name, Path(bag.path), t, q[ia], qd[ia], q_des_all[id_], qd_des_all[id_], tau, t_tau,
+              dict(meta), mode, {"joint_states": int(len(a_ns) - len(ia)), "desired_state": int(len(d_ns) - len(ia))})
+    run.extra["messages"] = {t_: bag[t_].count for t_ in bag}
+    run.extra["bag_complete"] = bag.complete
+    run.extra["bag_problems"] = list(bag.problems)
+    run.extra["period_s"] = float(np.median(np.diff(a_ns)) * 1e-9) if len(a_ns) > 1 else float("nan")
+    if TOPICS["status"] in bag and bag[TOPICS["status"]].count:
+        st = bag[TOPICS["status"]]
+        for key, out in (("dropped_commands", "dropped_commands"), ("step", "plant_steps")):
+            if key in st:
+                v = np.asarray(st[key], dtype=float)
+                v = v[np.isfinite(v)]
+                run.extra[out] = int(v.max()) if len(v) else None
+    if TOPICS["internals"] in bag and bag[TOPICS["internals"]].count:
+        run.extra["loop"] = _loop_stats(bag[TOPICS["internals"]])
+    return run
+
+
+def _loop_stats(topic) -> dict:
+    out = {"samples": topic.count}
+    for key in ("period_us", "compute_us", "latency_us"):
+        if key in topic and topic[key].dtype != object:
+            v = np.asarray(topic[key], dtype=float)
+            v = v[np.isfinite(v)]
+            if len(v):
+                p50, p99 = np.percentile(v, [50, 99])
+                out[key] = {"p50": float(p50), "p99": float(p99), "max": float(v.max())}
+    if "overruns" in topic and topic["overruns"].dtype != object:
+        v = np.asarray(topic["overruns"], dtype=float)
+        v = v[np.isfinite(v)]
+        out["overruns"] = int(v.max()) if len(v) else 0
+    return out
+
+
+def analyze_run(run: Run, window=None) -> dict:
+    """The ``--json`` summary of one run (fields of ``ridc-sim --json`` plus the bag's own)."""
+    meta = run.meta
+    steady = _float(meta, "steady_start", 2 * math.pi)
+    tau, t_tau = run.tau, run.t_tau
+    if window is not None:
+        lo, hi = window
+        m = np.ones(len(t_tau), dtype=bool)
+        if lo is not None:
+            m &= t_tau >= lo - 1e-12
+        if hi is not None:
+            m &= t_tau <= hi + 1e-12
+        tau = tau[m]
+    if len(tau) == 0:
+        tau = np.full((1, run.q.shape[1]), np.nan)
+    try:
+        metrics = run_metrics(run.t, run.q, run.qd, run.q_des, run.qd_des, tau, steady, window)
+    except ValueError as exc:
+        raise AnalysisError(f"bag {run.path}: {exc}") from None
+    dt = _float(meta, "dt", run.extra.get("period_s", float("nan")))
+    out = {"law": meta.get("law", "unknown"), "scenario": meta.get("scenario", "unknown"),
+           "mode": meta.get("mode", "unknown"), "duration": _float(meta, "duration", float(run.t[-1] - run.t[0])),
+           "dt": dt}
+    for key in ("trajectory", "integrator", "substeps"):
+        if key in meta:
+            out[key] = meta[key]
+    out.update(metrics)
+    out["window"] = list(window) if window is not None else None
+    out.update({"bag": str(run.path), "samples": int(len(run.t)), "pairing": run.pairing,
+                "unpaired": run.unpaired})
+    for key in ("dropped_commands", "plant_steps", "loop", "messages", "bag_complete", "bag_problems"):
+        if key in run.extra:
+            out[key] = run.extra[key]
+    out.setdefault("dropped_commands", None)
+    out["metadata"] = dict(meta)
+    return out
+
+
+def analyze(paths, window=None):
+    """``[(summary, Run)]`` for bag paths; names made unique."""
+    out, names = [], set()
+    for p in paths:
+        run = load_run(p)
+        base, i = run.name, 2
+        while run.name in names:
+            run.name = f"{base}_{i}"
+            i += 1
+        names.add(run.name)
+        out.append((analyze_run(run, window), run))
+    return out
+
+
+# -- text ------------------------------------------------------------------------------------
+
+def _fmt(x, spec=".5g"):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return format(x, spec)
+
+
+def format_report(s: dict) -> str:
+    """Per-joint report of one summary."""
+    lines = [f"{s['bag']}: law {s['law']}, scenario {s['scenario']}, mode {s['mode']}; "
+             f"{s['samples']} samples paired ({s['pairing']} stamps), dt {_fmt(s['dt'] * 1e3, '.4g')} ms, "
+             f"{_fmt(s['duration'], '.4g')} s"]
+    if s.get("window"):
+        lo, hi = s["window"]
+        lines.append(f"  window {'' if lo is None else lo}:{'' if hi is None else hi} s")
+    lines.append(f"  {'joint':<6}{'E_p rad²':>12}{'E_v (rad/s)²':>14}{'E_p steady':>12}{'E_v steady':>12}"
+                 f"{'τ RMS N·m':>11}{'τ peak N·m':>12}")
+    eps, evs = s["E_p_steady"], s["E_v_steady"]
+    for j in range(len(s["E_p"])):
+        lines.append(f"  {j + 1:<6}{_fmt(s['E_p'][j]):>12}{_fmt(s['E_v'][j]):>14}"
+                     f"{_fmt(eps[j] if eps else None):>12}{_fmt(evs[j] if evs else None):>12}"
+                     f"{_fmt(s['tau_rms'][j], '.4g'):>11}{_fmt(s['tau_max'][j], '.4g'):>12}")
+    lines.append(f"  steady window t >= {s['steady_start']:.4g} s; dropped commands: "
+                 f"{_fmt(s.get('dropped_commands'), 'd') if s.get('dropped_commands') is not None else 'n/a'}")
+    loop = s.get("loop")
+    if loop:
+        parts = []
+        for key, label in (("period_us", "period"), ("compute_us", "compute"), ("latency_us", "latency")):
+            if key in loop:
+                v = loop[key]
+                parts.append(f"{label} p50 {v['p50']:.0f} / p99 {v['p99']:.0f} / max {v['max']:.0f} µs")
+        if "overruns" in loop:
+            parts.append(f"overruns {loop['overruns']}")
+        lines.append("  loop: " + "; ".join(parts))
+    if not s.get("bag_complete", True):
+        lines.append("  WARNING: the bag is incomplete: " + "; ".join(s.get("bag_problems", [])))
+    return "\n".join(lines)
+
+
+def format_table(summaries) -> str:
+    """Markdown: steady-window Eq (39) metrics per bag, the whole-run E_p, peak torque and
+    drops, and the paper's Table 1 values of the same law beside them."""
+    lines = ["| run | law | E_p j1 (rad²) | E_v j1 (rad/s)² | E_p j2 (rad²) | E_v j2 (rad/s)² | "
+             "whole-run E_p j1 / j2 | peak τ j1 / j2 (N·m) | drops | paper E_p j1 | paper E_v j1 | "
+             "paper E_p j2 | paper E_v j2 |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        eps, evs = s["E_p_steady"] or [None, None], s["E_v_steady"] or [None, None]
+        paper = PAPER_TABLE1.get(s["law"])
+        pcols = " | ".join(_fmt(v) for v in paper) if paper else "– | – | – | –"
+        ep, tm = s["E_p"], s["tau_max"]
+        drops = s.get("dropped_commands")
+        name = Path(s["bag"]).name
+        lines.append(f"| {name} | {LAW_TITLES.get(s['law'], s['law'])} | {_fmt(eps[0])} | {_fmt(evs[0])} | "
+                     f"{_fmt(eps[1] if len(eps) > 1 else None)} | {_fmt(evs[1] if len(evs) > 1 else None)} | "
+                     f"{_fmt(ep[0])} / {_fmt(ep[-1])} | {_fmt(tm[0], '.4g')} / {_fmt(tm[-1], '.4g')} | "
+                     f"{'-' if drops is None else drops} | {pcols} |")
+    lines.append("")
+    lines.append("E_p, E_v: Eq (39) over the steady window t >= steady_start; paper: Table 1 (no row for afc).")
+    return "\n".join(lines)
+
+
+# -- figures ---------------------------------------------------------------------------------
+
+def _stride(n, most=5000):
+    return max(1, n // most)
+
+
+def _title(run, what):
+    law = run.meta.get("law", "")
+    head = f"{LAW_TITLES.get(law, law)} ({law})" if law else run.name
+    details = ", ".join(f"{k} {run.meta[k]}" for k in ("scenario", "mode") if run.meta.get(k))
+    return f"{head}: {what}" + (f" — {details}" if details else "") + (f" [{run.name}]" if law else "")
+
+
+def plot_runs(runs, outdir) -> list[Path]:
+    """Write ``<name>_tracking.png`` per run and ``comparison.png``; returns the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for run in runs:
+        s = _stride(len(run.t))
+        t = run.t[::s]
+        fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+        for j in range(min(2, run.q.shape[1])):
+            for row, (act, des, what, unit) in enumerate(((run.q, run.q_des, "q", "rad"),
+                                                          (run.qd, run.qd_des, "dq", "rad/s"))):
+                ax = axes[row][j]
+                ax.plot(t, des[::s, j], "--", color="C1", label="desired")
+                ax.plot(t, act[::s, j], color="C0", lw=1.0, label="actual")
+                ax.set_ylabel(f"{what}{j + 1}{'/dt' if what == 'dq' else ''} [{unit}]")
+                ax.set_title(f"joint {j + 1} {'position' if row == 0 else 'velocity'}")
+                ax.grid(alpha=0.3)
+                ax.legend(loc="upper right", fontsize=8)
+                if row == 1:
+                    ax.set_xlabel("t [s]")
+        fig.suptitle(_title(run, "desired vs actual"))
+        fig.tight_layout()
+        name = re.sub(r"[^A-Za-z0-9_.-]+", "_", run.name)
+        p = outdir / f"{name}_tracking.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for i, run in enumerate(runs):
+        label = f"{run.law} [{run.name}]" if run.law != run.name else run.name
+        s = _stride(len(run.t))
+        st = _stride(len(run.t_tau))
+        for j in range(min(2, run.q.shape[1])):
+            axes[0][j].plot(run.t[::s], (run.q_des - run.q)[::s, j], color=f"C{i}", lw=1.0, label=label)
+            axes[1][j].plot(run.t_tau[::st], run.tau[::st, j], color=f"C{i}", lw=0.8, label=label)
+    for j in range(2):
+        axes[0][j].set_title(f"joint {j + 1} tracking error")
+        axes[0][j].set_ylabel(f"e{j + 1} = q_d{j + 1} - q{j + 1} [rad]")
+        axes[1][j].set_title(f"joint {j + 1} applied torque")
+        axes[1][j].set_ylabel(f"τ{j + 1} [N·m]")
+        axes[1][j].set_xlabel("t [s]")
+        for row in range(2):
+            axes[row][j].grid(alpha=0.3)
+            axes[row][j].legend(loc="upper right", fontsize=8)
+    fig.suptitle("Tracking errors and torques of all runs")
+    fig.tight_layout()
+    p = outdir / "comparison.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    written.append(p)
+    return written
+
+
+# -- command line ----------------------------------------------------------------------------
+
+def parse_window(text):
+    """``"START:END"`` (either may be empty) -> (start or None, end or None) in seconds."""
+    m = re.fullmatch(r"\s*([^:]*):([^:]*)\s*", text or "")
+    if not m:
+        raise argparse.ArgumentTypeError(f"--window expects START:END in seconds (e.g. 5:20 or 6.3:), got {text!r}")
+    try:
+        lo = float(m.group(1)) if m.group(1).strip() else None
+        hi = float(m.group(2)) if m.group(2).strip() else None
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--window expects numbers, got {text!r}") from None
+    if lo is not None and hi is not None and hi <= lo:
+        raise argparse.ArgumentTypeError(f"--window end must be after its start, got {text!r}")
+    return lo, hi
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="ridc-analyze", description=__doc__.split("\n\n")[0])
+    ap.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or .mcap file")
+    ap.add_argument("--json", metavar="PATH", help="write the summaries as JSON (a list for several bags)")
+    ap.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
+    ap.add_argument("--window", type=parse_window, metavar="START:END",
+                    help="restrict the whole-run metrics to START <= t <= END seconds")
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BagWarning)
+        try:
+            results = analyze(args.bags, args.window)
+        except (BagError, AnalysisError) as exc:
+            _print_warnings(caught)
+            print(f"ridc-analyze: error: {exc}", file=sys.stderr)
+            return 1
+    _print_warnings(caught)
+    summaries = [s for s, _ in results]
+    for s in summaries:
+        print(format_report(s))
+        print()
+    if len(summaries) > 1:
+        print(format_table(summaries))
+    try:
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(summaries[0] if len(summaries) == 1 else summaries, fh, indent=2)
+        if args.plot:
+            for p in plot_runs([r for _, r in results], args.plot):
+                print(f"wrote {p}")
+    except OSError as exc:
+        print(f"ridc-analyze: error: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 1
+    print(f"analysed {len(summaries)} bag(s) in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    return 0
+
+
+def _print_warnings(caught):
+    for w in caught:
+        if issubclass(w.category, BagWarning):
+            print(f"ridc-analyze: warning: {w.message}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

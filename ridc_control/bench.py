@@ -1,0 +1,203 @@
+"""``ridc-bench``: measured speed figures, each beside a baseline measured in the same run.
+
+    ridc-bench core          control-step cost per law, plant-step cost, 20 s study run per law
+    ridc-bench integrators   E_p vs the RK4 x1000 reference (cached) and wall time per integrator
+    ridc-bench lockstep      node-suite steps/s vs a bare rclpy two-process round trip
+    ridc-bench realtime      1 kHz loop statistics vs a bare rclpy 1 kHz timer
+    ridc-bench all
+
+Prints tables; ``--json PATH`` also writes the figures. Nothing here asserts a target: the
+numbers are for people to read.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+import timeit
+from pathlib import Path
+
+import numpy as np
+
+from .cli_sim import run_one
+from .scenario import build_law, build_plant, build_trajectory, load_scenario
+
+CACHE = Path(os.environ.get("RIDC_BENCH_CACHE", Path.home() / ".cache" / "ridc_control"))
+
+
+def bench_core(repeats=3):
+    p = load_scenario("study")
+    traj = build_trajectory(p["trajectory"])
+    rng = np.random.default_rng(0)
+    states = [(rng.uniform(-2, 2, 2), rng.uniform(-3, 3, 2)) for _ in range(200)]
+    samples = [traj(t) for t in np.linspace(0, 20, 200)]
+    rows = []
+    for law in ("idc", "afc", "ffc", "fbc"):
+        ctrl = build_law(p["controller"], name=law)
+
+        def loop():
+            for (q, v), (qd, vd, ad) in zip(states, samples):
+                ctrl.step(q, v, qd, vd, ad)
+        t = min(timeit.repeat(loop, number=5, repeat=repeats)) / (5 * len(states))
+        rows.append({"law": law, "control_step_us": t * 1e6})
+    plant_rows = []
+    for integ, sub in (("moreau", 1), ("moreau", 2), ("rk4", 10), ("rk4", 100)):
+        plant = build_plant(dict(p["plant"], integrator=integ, substeps=sub))
+        tau = np.array([5.0, -3.0])
+
+        def ploop():
+            for q, v in states:
+                plant.step(q, v, tau, 0.1, 1e-3)
+        t = min(timeit.repeat(ploop, number=2, repeat=repeats)) / (2 * len(states))
+        plant_rows.append({"integrator": integ, "substeps": sub, "plant_step_us": t * 1e6})
+    runs = []
+    for law in ("idc", "afc", "ffc", "fbc"):
+        summary, _ = run_one(law, "study")
+        runs.append({"law": law, "wall_time_s": summary["wall_time_s"], "E_p": summary["E_p"]})
+    print("\n## Control-step cost (study gains, 200 states, best of %d)" % repeats)
+    print("| law | µs / step |\n|---|---|")
+    for r in rows:
+        print(f"| {r['law']} | {r['control_step_us']:.1f} |")
+    print("\n## Plant-step cost (one 1 ms period)")
+    print("| integrator | substeps | µs / period |\n|---|---|---|")
+    for r in plant_rows:
+        print(f"| {r['integrator']} | {r['substeps']} | {r['plant_step_us']:.1f} |")
+    print("\n## 20 s study run, default configuration (offline closed loop)")
+    print("| law | wall (s) | E_p j1 | E_p j2 |\n|---|---|---|---|")
+    for r in runs:
+        print(f"| {r['law']} | {r['wall_time_s']:.3f} | {r['E_p'][0]:.6g} | {r['E_p'][1]:.6g} |")
+    return {"control_step": rows, "plant_step": plant_rows, "study_runs": runs}
+
+
+def _reference(law, substeps):
+    p = load_scenario("study")
+    key = hashlib.sha1(json.dumps([p["plant"], p["controller"], p["trajectory"], law, substeps],
+                                  sort_keys=True, default=str).encode()).hexdigest()[:16]
+    path = CACHE / f"reference_{law}_rk4x{substeps}_{key}.json"
+    if path.exists():
+        return json.loads(path.read_text()), True
+    print(f"computing the RK4 x{substeps} reference for {law} (cached in {path}); this takes minutes ...",
+          file=sys.stderr)
+    summary, _ = run_one(law, "study", integrator="rk4", substeps=substeps, progress=True)
+    CACHE.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(summary))
+    return summary, False
+
+
+def bench_integrators(law="ffc", reference_substeps=1000):
+    ref, cached = _reference(law, reference_substeps)
+    default = load_scenario("study")["plant"]
+    configs = [("moreau", 1), ("moreau", 2), ("moreau", 4), ("moreau", 8), ("euler", 100), ("rk4", 10),
+               ("rk4", 30), ("rk4", 100)]
+    rows = []
+    for integ, sub in configs:
+        summary, _ = run_one(law, "study", integrator=integ, substeps=sub)
+        if "diverged" in summary:
+            rows.append({"integrator": integ, "substeps": sub, "diverged": summary["diverged"]})
+            continue
+        err = [abs(a - b) / b * 100 for a, b in zip(summary["E_p"], ref["E_p"])]
+        rows.append({"integrator": integ, "substeps": sub, "E_p": summary["E_p"], "rel_err_pct": err,
+                     "wall_time_s": summary["wall_time_s"],
+                     "default": integ == default["integrator"] and sub == int(default["substeps"])})
+    print(f"\n## Integrators: 20 s study {law} run, whole-run E_p against RK4 x{reference_substeps} "
+          f"(E_p = {ref['E_p'][0]:.6g}, {ref['E_p'][1]:.6g}; {ref['wall_time_s']:.0f} s wall"
+          f"{', cached' if cached else ''})")
+    print("| integrator | substeps | E_p j1 | E_p j2 | error j1 / j2 (%) | wall (s) |\n|---|---|---|---|---|---|")
+    for r in rows:
+        if "diverged" in r:
+            print(f"| {r['integrator']} | {r['substeps']} | diverged | | | |")
+            continue
+        mark = " (default)" if r["default"] else ""
+        print(f"| {r['integrator']}{mark} | {r['substeps']} | {r['E_p'][0]:.6g} | {r['E_p'][1]:.6g} | "
+              f"{r['rel_err_pct'][0]:.3f} / {r['rel_err_pct'][1]:.3f} | {r['wall_time_s']:.3f} |")
+    return {"reference": ref, "rows": rows}
+
+
+def _ros_env():
+    from .experiment import ros_environment
+    return ros_environment()
+
+
+def _bare_round_trip(n, env):
+    echo = subprocess.Popen([sys.executable, "-m", "ridc_control.bench_node", "echo"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        out = subprocess.run([sys.executable, "-m", "ridc_control.bench_node", "ping", str(n)], env=env,
+                             capture_output=True, text=True, timeout=300)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    finally:
+        echo.terminate()
+        try:
+            echo.wait(5)
+        except subprocess.TimeoutExpired:
+            echo.kill()
+
+
+def bench_lockstep(duration=10.0, round_trips=10000):
+    from .experiment import ExperimentConfig, run_experiment
+    results = {}
+    for mode in ("SYNCHRONOUS", "ASYNCHRONOUS"):
+        env = _ros_env()
+        env["RMW_FASTRTPS_PUBLICATION_MODE"] = mode
+        results[mode] = _bare_round_trip(round_trips, env)["round_trips_per_s"]
+    summary = run_experiment(ExperimentConfig(law="ffc", duration=duration, quiet=True))
+    ceiling = max(results.values())
+    sps = summary["steps_per_s"]
+    print(f"\n## Lockstep throughput (ffc, {duration:g} s simulated, launcher collecting the samples)")
+    print("| measurement | per second |\n|---|---|")
+    for mode, v in results.items():
+        print(f"| bare rclpy round trip, {mode.lower()} publishing | {v:.0f} |")
+    print(f"| node suite lockstep control steps | {sps:.0f} |")
+    print(f"\nratio to the best bare round trip: {sps / ceiling:.2f} (target >= 0.5)")
+    return {"bare_round_trips_per_s": results, "steps_per_s": sps, "ratio": sps / ceiling}
+
+
+def bench_realtime(seconds=60.0):
+    from .experiment import ExperimentConfig, run_experiment
+    env = _ros_env()
+    out = subprocess.run([sys.executable, "-m", "ridc_control.bench_node", "timer", str(seconds)], env=env,
+                         capture_output=True, text=True, timeout=seconds + 60)
+    bare = json.loads(out.stdout.strip().splitlines()[-1])
+    summary = run_experiment(ExperimentConfig(law="ffc", mode="realtime", duration=seconds, quiet=True))
+    keys = ("rate_achieved_hz", "period_p50_us", "period_p99_us", "period_max_us", "overruns")
+    print(f"\n## Realtime at 1 kHz over {seconds:g} s (ffc)")
+    print("| figure | bare rclpy timer | controller loop |\n|---|---|---|")
+    for k in keys:
+        print(f"| {k} | {bare.get(k, float('nan')):.6g} | {summary.get(k, float('nan')):.6g} |")
+    for k in ("latency_p50_us", "latency_p99_us", "dropped_commands"):
+        print(f"| {k} | - | {summary.get(k, float('nan')):.6g} |")
+    print("\ntargets: rate within 0.5% of 1000 Hz, p99 |period - 1 ms| <= 100 us, p99 latency <= 1 ms")
+    summary.pop("arrays", None)
+    return {"bare_timer": bare, "controller": {k: summary.get(k) for k in keys + ("latency_p50_us", "latency_p99_us")}}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="ridc-bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("what", nargs="?", default="core", choices=("core", "integrators", "lockstep", "realtime", "all"))
+    ap.add_argument("--reference-substeps", type=int, default=1000)
+    ap.add_argument("--lockstep-duration", type=float, default=10.0)
+    ap.add_argument("--realtime-seconds", type=float, default=60.0)
+    ap.add_argument("--json", help="write the measured figures as JSON")
+    args = ap.parse_args(argv)
+    out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0], "time": time.ctime()}}
+    todo = ("core", "integrators", "lockstep", "realtime") if args.what == "all" else (args.what,)
+    for what in todo:
+        if what == "core":
+            out["core"] = bench_core()
+        elif what == "integrators":
+            out["integrators"] = bench_integrators(reference_substeps=args.reference_substeps)
+        elif what == "lockstep":
+            out["lockstep"] = bench_lockstep(args.lockstep_duration)
+        else:
+            out["realtime"] = bench_realtime(args.realtime_seconds)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
