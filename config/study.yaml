@@ -17,7 +17,7 @@ plant:
       v_scale: 0.001           # rad/s, tanh(q'/v_s)
     disturbance:
       amplitude: [1.0, 1.0]    # N m, delta(t) = [a1 sin t, a2 cos t] (paper: 10, scaled by 1/10)
-    torque_limit: [40.0, 40.0] # N m per joint; 0 = no limit
+    torque_limit: [20.0, 20.0] # N m per joint; 0 = no limit (why 20: docs/design_study.md)
     initial:
       q: [4.0, 4.0]            # rad
       qd: [0.0, 0.0]           # rad/s
@@ -36,18 +36,19 @@ controller:
       g: 9.81
     kp: [100.0, 100.0]         # 1/s^2
     kv: [20.0, 20.0]           # 1/s
+    # Design gains chosen by the measured sweep in docs/design_study.md (bench/design_sweep.py).
     hinf:
       q: [100000.0, 100000.0, 100.0, 100.0]   # diagonal of Q (error state [e; e'])
-      r: [0.002, 0.002]        # diagonal of R
+      r: [0.0005, 0.0005]      # diagonal of R
       rho2: 1.0                # attenuation level rho^2 (needs r < rho^2)
     fuzzy:
       centres: [-1.0, -0.5, 0.0, 0.5, 1.0]
       sigma: 0.2124
       input_scale: [1.0, 1.0, 1.0, 1.0]        # inputs (q1, q1', q2, q2') divided by these
     adaptation:
-      lambda: 0.5              # 1/s
-      l: 1000.0                # L = l I
-      eps_f: 5.0               # tanh smoothing of Phi_f
+      lambda: 1.0              # 1/s
+      l: 30000.0               # L = l I
+      eps_f: 1000.0            # tanh smoothing of Phi_f: large = smooth (see docs/design_study.md)
 trajectory:
   ros__parameters:
     trajectory: sine           # sine | circle | quintic
