@@ -222,6 +222,17 @@ class SuiteNode(Node):
         for s in specs:
             self.declare_parameter(s.name, s.default, s.descriptor())
         self.add_on_set_parameters_callback(self._on_set)
+        from std_srvs.srv import Trigger
+        self.create_service(Trigger, "~/ready", self._on_ready)
+
+    def _on_ready(self, request, response):
+        """``~/ready``: the matched readers of each suite topic this node publishes, as
+        ``topic=count`` pairs separated by spaces (DDS-level matches, unlike the graph's counts)."""
+        suite = set(TOPICS.values())
+        response.success = True
+        response.message = " ".join(f"{p.topic_name}={p.get_subscription_count()}"
+                                    for p in self.publishers if p.topic_name in suite)
+        return response
 
     def params(self) -> dict:
         """Current values of the declared parameters, ``{name: python value}``."""

@@ -60,8 +60,8 @@ class ExperimentConfig:
     rate: float | None = None          # Hz; None = the scenario's dt
     sets: list = field(default_factory=list)
     overrides: dict = field(default_factory=dict)   # {node: {param: value}} applied at start
-    record: bool = False
-    bag: str | None = None
+    record: bool = False               # the CLI records by default; the API collects samples instead
+    bag: str | None = None             # default runs/<date>-<time>_<law>
     domain_id: int | None = None
     log_dir: str | None = None
     startup_timeout: float = 60.0
@@ -323,6 +323,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     trajectory = build_trajectory(params["trajectory"])  # validate before starting anything
     pause_times = [s.time for s in cfg.sets] if cfg.mode == "lockstep" else []
     collect = not cfg.record
+    # matched /joint_states readers before the start: controller + recorder or launcher
     params["plant"].update(mode=cfg.mode, dt=dt, duration=float(cfg.duration), autostart=False,
                            expect_subscribers=2, pause_at=[float(t) for t in pause_times] or [-1.0])
     params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
@@ -332,6 +333,20 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         if s.node not in ("plant", "controller", "trajectory"):
             raise ExperimentError(f"--set names node {s.node!r}; expected plant, controller or trajectory")
 
+    bag = None
+    if cfg.record:
+        bag = Path(cfg.bag or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_{cfg.law}")
+        if bag.exists():
+            raise ExperimentError(f"bag {bag} already exists; choose another --bag")
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        meta = {"law": cfg.law, "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": repr(float(cfg.duration)),
+                "dt": repr(dt), "steady_start": repr(trajectory.period or 0.0),
+                "trajectory": params["trajectory"]["trajectory"], "integrator": str(params["plant"].get("integrator")),
+                "substeps": str(params["plant"].get("substeps")),
+                "schedule": json.dumps([[s.time, f"{s.node}.{s.param}", s.value] for s in cfg.sets]),
+                "parameters": json.dumps({k: params[k] for k in ("plant", "controller", "trajectory")}, default=str),
+                "package_version": _package_version(), "git_commit": _git_commit()}
+        params["recorder"] = {"bag": str(bag), "metadata_json": json.dumps(meta)}
     env = ros_environment(cfg.domain_id)
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
         os.environ[key] = env[key]
@@ -339,8 +354,9 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = log_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(
-        {node: {"ros__parameters": _nest(_coerce_floats(values))} for node, values in params.items()
-         if node in ("plant", "controller", "trajectory")}, sort_keys=False))
+        {node: {"ros__parameters": _nest(_coerce_floats(values)) if node != "recorder" else values}
+         for node, values in params.items() if node in ("plant", "controller", "trajectory", "recorder")},
+        sort_keys=False))
 
     procs: list[_Proc] = []
     monitor = None
@@ -362,14 +378,26 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                "dt": dt, "trajectory": params["trajectory"]["trajectory"], "domain_id": int(env["ROS_DOMAIN_ID"]),
                "log_dir": str(log_dir)}
     try:
-        for node, exe in SUITE:
+        suite = ((("recorder", "recorder_node"),) if cfg.record else ()) + SUITE
+        for node, exe in suite:
             extra = ["-p", "use_sim_time:=true"] if use_sim and node != "plant" else []
             cmd = resolve_executable(exe, env) + ["--ros-args", "--params-file", str(params_file)] + extra
             procs.append(_Proc(node, exe, cmd, env, log_dir / f"{node}.log"))
         monitor = _Monitor(cfg.mode, collect)
         # 1. wait for the graph: every node up, and the plant's readers matched
         t_end = time.monotonic() + cfg.startup_timeout
-        want = {"plant", "trajectory", "controller"}
+        want = {node for node, _ in suite}
+        # graph-level readers each topic needs before the start (the plant checks /joint_states
+        # at the DDS level itself); the recorder adds one reader to every topic
+        rec, col = (1 if cfg.record else 0), (1 if collect else 0)
+        need = {  # DDS-matched readers per publisher, as each node reports on ~/ready
+            "trajectory": {"/desired_state": 1 + rec + col},
+            "controller": {"/effort_controller/commands": 1 + rec,
+                           "/controller/internals": rec + (1 if cfg.mode == "realtime" else 0)},
+            "plant": {"/joint_states": 1 + rec + col, "/plant/status": 1 + rec},
+        }
+        if cfg.mode == "lockstep":
+            need["plant"]["/clock"] = 1 + rec
         from std_srvs.srv import Trigger
         started = False
         while not started:
@@ -381,7 +409,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                 raise ExperimentError(f"the graph did not connect within {cfg.startup_timeout:g} s"
                                       + (f"; missing nodes: {sorted(missing)}" if missing else ""))
             monitor.loop.executor.spin_once(timeout_sec=0.05)
-            if want <= monitor.node_names():
+            if want <= monitor.node_names() and _matched(monitor, need):
                 if cfg.mode == "realtime":  # one time origin for the plant and the trajectory
                     epoch = time.time() + 0.5
                     for node in ("trajectory", "plant"):
@@ -431,6 +459,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
             summary["steps_per_s"] = n_steps / (t_done - t_start)
         if collect:
             summary.update(_metrics_from_samples(monitor, trajectory, summary))
+        elif cfg.record:
+            time.sleep(0.3)  # the recorder's last poll; SIGINT then drains and closes the bag
         if cfg.mode == "realtime" and monitor.internals and monitor.internals_fields:
             summary.update(_loop_stats(monitor))
     except KeyboardInterrupt:
@@ -445,7 +475,59 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
             monitor.close()
         for sig, handler in old_handlers.items():
             signal.signal(sig, handler)
+    if bag is not None:
+        summary["bag"] = str(bag)
+        failed = {n: c for n, c in summary["exit_codes"].items() if c not in (0, None)}
+        if failed.get("recorder"):
+            raise ExperimentError(f"the recorder exited with status {failed['recorder']}; bag {bag} may be "
+                                  f"incomplete:\n{procs[0].tail()}")
+        summary.update(_metrics_from_bag(bag, summary))
     return summary
+
+
+def _metrics_from_bag(bag, summary) -> dict:
+    from .analyze import AnalysisError, analyze_run, load_run
+    try:
+        result = analyze_run(load_run(bag))
+    except (AnalysisError, ValueError) as exc:
+        raise ExperimentError(f"the run finished but its bag could not be analysed: {exc}") from exc
+    keep = ("E_p", "E_v", "E_p_steady", "E_v_steady", "steady_start", "tau_rms", "tau_max", "samples",
+            "messages", "rate_achieved_hz", "period_p50_us", "period_p99_us", "period_max_us", "overruns",
+            "latency_p50_us", "latency_p99_us", "control_steps")
+    out = {k: result[k] for k in keep if k in result}
+    expected = int(round(summary["duration"] / summary["dt"])) + 1
+    if summary["mode"] == "lockstep" and out.get("samples") != expected:
+        print(f"ridc-experiment: warning: the bag pairs {out.get('samples')} samples, expected {expected}",
+              file=sys.stderr)
+    return out
+
+
+def _package_version():
+    try:
+        from importlib.metadata import version
+        return version("ridc_control")
+    except Exception:  # not installed as a distribution (e.g. a bare source tree)
+        return "unknown"
+
+
+def _git_commit():
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+
+
+def _matched(monitor, need) -> bool:
+    """True when every node's publishers have the readers ``need`` asks for."""
+    from std_srvs.srv import Trigger
+    for node, topics in need.items():
+        res = monitor.call(Trigger, f"/{node}/ready", Trigger.Request())
+        counts = dict(item.split("=") for item in res.message.split() if "=" in item)
+        if any(int(counts.get(topic, 0)) < k for topic, k in topics.items()):
+            return False
+    return True
 
 
 def _apply_sets(monitor, due, quiet):
@@ -520,7 +602,8 @@ def build_parser():
     ap.add_argument("--param", dest="params", action="append", metavar="NODE.PARAM=VALUE",
                     help="parameter override at start, e.g. controller.kp=[50,50]")
     ap.add_argument("--json", help="write the summary as JSON")
-    ap.add_argument("--no-record", action="store_true", help="do not record a bag (the only behaviour for now)")
+    ap.add_argument("--bag", help="bag directory to record (default runs/<date>-<time>_<law>)")
+    ap.add_argument("--no-record", action="store_true", help="do not record; the launcher collects the samples itself")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random private one)")
     ap.add_argument("--log-dir", help="directory for the nodes' logs and the run's parameter file")
     return ap
@@ -532,7 +615,8 @@ def main(argv=None):
         from .cli_sim import parse_overrides
         cfg = ExperimentConfig(law=args.law, scenario=args.scenario, mode=args.mode, duration=args.duration,
                                rate=args.rate, sets=parse_schedule(args.sets), overrides=parse_overrides(args.params),
-                               record=False, domain_id=args.domain_id, log_dir=args.log_dir)
+                               record=not args.no_record, bag=args.bag, domain_id=args.domain_id,
+                               log_dir=args.log_dir)
         show = None
         if sys.stderr.isatty():
             def show(t, total):
