@@ -21,8 +21,15 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml tools/ament_layout.py 
 
 venv: $(STAMP)
 
+DEMO := runs/demo
 demo: $(STAMP)
-	$(VENV)/bin/ridc-sim --compare --scenario study
+	rm -rf $(DEMO)
+	@for law in ffc fbc afc idc; do \
+	  echo "== $$law: 20 s lockstep through plant_node, trajectory_node, controller_node, recorder_node"; \
+	  $(VENV)/bin/ridc-experiment --law $$law --scenario study --bag $(DEMO)/$$law || exit 1; \
+	done
+	$(VENV)/bin/ridc-analyze $(DEMO)/ffc $(DEMO)/fbc $(DEMO)/afc $(DEMO)/idc --plot $(DEMO)/figures --json $(DEMO)/comparison.json
+	@echo "== the paper's scenario as written (offline simulator; see README, Results)"
 	$(VENV)/bin/ridc-sim --compare --scenario paper
 
 test: $(STAMP)

@@ -617,13 +617,18 @@ def main(argv=None):
                                rate=args.rate, sets=parse_schedule(args.sets), overrides=parse_overrides(args.params),
                                record=not args.no_record, bag=args.bag, domain_id=args.domain_id,
                                log_dir=args.log_dir)
-        show = None
-        if sys.stderr.isatty():
-            def show(t, total):
+        tty = sys.stderr.isatty()
+        marks = {"next": 0.25}
+
+        def show(t, total):
+            if tty:
                 sys.stderr.write(f"\r{cfg.law}: t = {t:7.2f} / {total:g} s")
-                sys.stderr.flush()
+            elif t >= marks["next"] * total:  # a log: one line per quarter
+                marks["next"] += 0.25
+                sys.stderr.write(f"{cfg.law}: t = {t:.1f} / {total:g} s\n")
+            sys.stderr.flush()
         summary = run_experiment(cfg, progress=show)
-        if show:
+        if tty:
             sys.stderr.write("\r" + " " * 40 + "\r")
     except (ExperimentError, ScenarioError, ValueError) as exc:
         print(f"ridc-experiment: {exc}", file=sys.stderr)
