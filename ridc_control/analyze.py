@@ -3,14 +3,16 @@
     ridc-analyze BAG [BAG ...] [--json PATH] [--plot DIR] [--window START:END]
 
 For each bag: desired (/desired_state) and actual (/joint_states) samples are paired by stamp
-(exactly; nearest within half a period when the stamps of the two streams differ), and the
+(exactly in lockstep; in realtime, where the streams have independent clocks, the desired
+stream is interpolated at the actual stamps, as ``ridc-experiment`` does), and the
 Eq (39) metrics are computed per joint with :func:`ridc_control.metrics.run_metrics` over the
 whole run (or ``--window``) and the steady window t >= steady_start (the bag's ``ridc_control``
 metadata key ``steady_start``, else 2 pi). Torques are the applied ones, /joint_states effort
 (the effort of sample k+1 is tau_k). Also: command drops (/plant/status), loop statistics
 (/controller/internals: period, compute time and latency percentiles, overruns).
 
-Time t is measured from the first paired stamp (or from the metadata ``epoch`` [s], when set).
+Time t is the stamp in simulated time (lockstep); with wall-clock stamps (realtime) it is
+measured from the first paired sample, as in ``ridc-experiment``.
 ``--json``: one object per bag, with the fields of ``ridc-sim --json`` (a list for several
 bags). Several bags also print a Table-1 style markdown table with the paper's values beside.
 ``--plot DIR``: per bag ``<name>_tracking.png`` (position and velocity of each joint, desired
@@ -89,20 +91,17 @@ def _col(topic, key, bag_path, width=None):
     return np.asarray(a, dtype=float) if a.dtype.kind == "f" else a
 
 
-def _pair(a_ns, d_ns):
-    """Indices (ia, id) pairing two stamp arrays, and the mode used."""
+def _pair(a_ns, d_ns, mode):
+    """Pair actual stamps ``a_ns`` with desired stamps ``d_ns`` (both sorted): returns
+    (actual indices, desired indices or None, how). Lockstep runs share stamps (exact pairs);
+    with independent clocks (realtime) the desired stream is interpolated at the actual stamps
+    inside its time range (as ``ridc-experiment`` does)."""
     common, ia, id_ = np.intersect1d(a_ns, d_ns, return_indices=True)
-    if len(common) >= 0.9 * min(len(a_ns), len(d_ns)):
+    exact = mode == "lockstep" or (mode != "realtime" and len(common) >= 0.9 * min(len(a_ns), len(d_ns)))
+    if exact:
         return ia, id_, "exact"
-    period = np.median(np.diff(a_ns)) if len(a_ns) > 1 else 0
-    j = np.clip(np.searchsorted(d_ns, a_ns), 1, max(len(d_ns) - 1, 1))
-    left, right = d_ns[j - 1], d_ns[np.minimum(j, len(d_ns) - 1)]
-    pick = np.where(np.abs(a_ns - left) <= np.abs(right - a_ns), j - 1, np.minimum(j, len(d_ns) - 1))
-    ok = np.abs(d_ns[pick] - a_ns) <= period / 2
-    ia = np.flatnonzero(ok)
-    id_ = pick[ok]
-    _, first = np.unique(id_, return_index=True)   # one actual sample per desired sample
-    return ia[first], id_[first], "nearest"
+    ia = np.flatnonzero((a_ns >= d_ns[0]) & (a_ns <= d_ns[-1]))
+    return ia, None, "interpolated"
 
 
 def load_run(path, name=None) -> Run:
@@ -125,16 +124,26 @@ def load_run(path, name=None) -> Run:
     q, qd, eff = pos[ao], _col(js, "velocity", bag.path, n)[ao], _col(js, "effort", bag.path, n)[ao]
     q_des_all = _col(des, "positions", bag.path, n)[do]
     qd_des_all = _col(des, "velocities", bag.path, n)[do]
-    ia, id_, mode = _pair(a_ns, d_ns)
+    ia, id_, how = _pair(a_ns, d_ns, meta.get("mode", ""))
     if len(ia) == 0:
-        raise AnalysisError(f"bag {bag.path}: no /joint_states stamp matches a /desired_state stamp")
-    epoch = _float(meta, "epoch", 0.0)
-    t0 = int(round(epoch * 1e9)) if epoch > 0 else int(a_ns[ia[0]])
+        raise AnalysisError(f"bag {bag.path}: no /joint_states stamp pairs with a /desired_state stamp")
+    if id_ is not None:
+        q_des, qd_des = q_des_all[id_], qd_des_all[id_]
+    else:
+        x = a_ns[ia].astype(float)
+        dx = d_ns.astype(float)
+        q_des = np.column_stack([np.interp(x, dx, q_des_all[:, j]) for j in range(n)])
+        qd_des = np.column_stack([np.interp(x, dx, qd_des_all[:, j]) for j in range(n)])
+    # t: simulated time as stamped (lockstep); from the first paired sample with wall-clock
+    # stamps (realtime), as ridc-experiment does
+    first = int(a_ns[ia[0]])
+    t0 = 0 if first < 100_000_000 * 1_000_000_000 and meta.get("mode") != "realtime" else first
     t = (a_ns[ia] - t0) * 1e-9
-    tau = eff[1:]
-    t_tau = (a_ns[:-1] - t0) * 1e-9
-    run = Run(name, Path(bag.path), t, q[ia], qd[ia], q_des_all[id_], qd_des_all[id_], tau, t_tau,
-              dict(meta), mode, {"joint_states": int(len(a_ns) - len(ia)), "desired_state": int(len(d_ns) - len(ia))})
+    tau = eff[ia][1:]           # the effort of sample k+1 is the torque applied after sample k
+    t_tau = t[:-1]
+    run = Run(name, Path(bag.path), t, q[ia], qd[ia], q_des, qd_des, tau, t_tau, dict(meta), how,
+              {"joint_states": int(len(a_ns) - len(ia)),
+               "desired_state": int(len(d_ns) - (len(ia) if id_ is not None else 0))})
     run.extra["messages"] = {t_: bag[t_].count for t_ in bag}
     run.extra["bag_complete"] = bag.complete
     run.extra["bag_problems"] = list(bag.problems)
@@ -152,18 +161,31 @@ def load_run(path, name=None) -> Run:
 
 
 def _loop_stats(topic) -> dict:
-    out = {"samples": topic.count}
-    for key in ("period_us", "compute_us", "latency_us"):
-        if key in topic and topic[key].dtype != object:
-            v = np.asarray(topic[key], dtype=float)
-            v = v[np.isfinite(v)]
-            if len(v):
-                p50, p99 = np.percentile(v, [50, 99])
-                out[key] = {"p50": float(p50), "p99": float(p99), "max": float(v.max())}
-    if "overruns" in topic and topic["overruns"].dtype != object:
-        v = np.asarray(topic["overruns"], dtype=float)
-        v = v[np.isfinite(v)]
-        out["overruns"] = int(v.max()) if len(v) else 0
+    """Controller loop statistics from /controller/internals, in ``ridc-experiment``'s terms
+    (period percentiles over the samples with a period, i.e. > 0) plus compute time."""
+    def col(key):
+        if key not in topic or topic[key].dtype == object:
+            return None
+        v = np.asarray(topic[key], dtype=float)
+        return v
+
+    stamp = col("stamp")
+    order = np.argsort(stamp, kind="stable") if stamp is not None else np.arange(topic.count)
+    out = {"samples": topic.count, "control_steps": topic.count}
+    if stamp is not None and topic.count > 1 and np.ptp(stamp) > 0:
+        out["rate_achieved_hz"] = float((topic.count - 1) / np.ptp(stamp))
+    for key, positive in (("period_us", True), ("compute_us", False), ("latency_us", False)):
+        v = col(key)
+        if v is None:
+            continue
+        v = v[np.isfinite(v) & ((v > 0) if positive else True)]
+        if len(v):
+            p50, p99 = np.percentile(v, [50, 99])
+            out[key] = {"p50": float(p50), "p99": float(p99), "max": float(v.max())}
+    v = col("overruns")
+    if v is not None and len(v):
+        last = v[order][np.isfinite(v[order])]
+        out["overruns"] = int(last[-1]) if len(last) else 0
     return out
 
 
@@ -200,6 +222,16 @@ def analyze_run(run: Run, window=None) -> dict:
     for key in ("dropped_commands", "plant_steps", "loop", "messages", "bag_complete", "bag_problems"):
         if key in run.extra:
             out[key] = run.extra[key]
+    loop = run.extra.get("loop") or {}
+    for name in ("period", "latency"):   # the flat fields of ridc-experiment --json
+        stats = loop.get(f"{name}_us")
+        if stats:
+            out[f"{name}_p50_us"], out[f"{name}_p99_us"] = stats["p50"], stats["p99"]
+            if name == "period":
+                out["period_max_us"] = stats["max"]
+    for key in ("overruns", "rate_achieved_hz", "control_steps"):
+        if key in loop:
+            out[key] = loop[key]
     out.setdefault("dropped_commands", None)
     out["metadata"] = dict(meta)
     return out
@@ -376,7 +408,7 @@ def build_parser():
     ap.add_argument("--json", metavar="PATH", help="write the summaries as JSON (a list for several bags)")
     ap.add_argument("--plot", metavar="DIR", help="write PNG figures into DIR")
     ap.add_argument("--window", type=parse_window, metavar="START:END",
-                    help="restrict the whole-run metrics to START <= t <= END seconds")
+                    help="restrict the whole-run metrics and torque statistics to START <= t <= END seconds")
     return ap
 
 

@@ -1,8 +1,12 @@
 """``recorder``: records topics into a rosbag2 (Jazzy) MCAP bag directory, like
 ``ros2 bag record -s mcap``, without rosbag2.
 
-    ros2 run ridc_control recorder_node --ros-args -p bag:=runs/ffc \\
-        -p metadata_json:='{"law": "ffc", "scenario": "study"}' [-p use_sim_time:=true]
+    ros2 run ridc_control recorder_node --ros-args -p bag:=runs/ffc --params-file recorder.yaml
+
+    # recorder.yaml:  recorder: {ros__parameters: {metadata_json: '{"law": "ffc"}'}}
+
+(``-p NAME:=VALUE`` parses VALUE as YAML, so a JSON object given with ``-p`` must be quoted
+once more, as a YAML string; a parameter file avoids the shell quoting.)
 
 Parameters (all read-only): ``bag`` (output directory; default ``rosbag2_<date>-<time>``),
 ``topics`` (default: the node suite's topics; a topic whose type is not known is subscribed
@@ -12,9 +16,12 @@ metadata record ``ridc_control`` and as metadata.yaml ``custom_data``), ``qos_de
 a killed recorder loses at most this much), ``poll_period`` [s].
 
 How it keeps up with several 1 kHz streams on a small machine: the subscriptions take raw
-CDR bytes (no deserialization) and sit in a callback group the executor never runs; a timer
-on the steady clock drains every subscription's queue each ``poll_period``, so the executor's
-per-callback overhead is paid per poll, not per message. Messages get ``log_time`` = their
+CDR bytes (no deserialization), have no QoS event handlers, and sit in a callback group the
+executor never runs; a timer on the steady clock drains every subscription's queue each
+``poll_period``, so the executor's per-callback overhead is paid per poll, not per message.
+With ``use_sim_time`` the node clock follows the drained /clock stream (rclpy's own /clock
+subscription, one executor wake-up per message, is removed). Subscriptions are reliable
+(best effort where a publisher offers only that), volatile, keep-last ``qos_depth``. Messages get ``log_time`` = their
 receive time on the node's clock (with ``use_sim_time``: the latest /clock value received
 before them) and ``publish_time`` = the publisher's source timestamp. SIGINT and SIGTERM
 drain what has arrived and finish the bag (summary, statistics, metadata.yaml).
@@ -29,19 +36,21 @@ import sys
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
+from rclpy.time import Time
 
 from .bag import BagWriteError, BagWriter, MsgDefError
 
-__all__ = ["Recorder", "RecorderError", "DEFAULT_TOPICS", "KNOWN_TYPES", "main"]
+__all__ = ["Recorder", "RecorderError", "DEFAULT_TOPICS", "KNOWN_TYPES", "parse_metadata_json", "main"]
 
 KNOWN_TYPES = {
     "/joint_states": "sensor_msgs/msg/JointState",
@@ -111,7 +120,7 @@ def parse_metadata_json(text: str) -> dict:
 
 class _Entry:
     __slots__ = ("topic", "type", "cls", "sub", "channel", "record", "last_seq", "gaps",
-                 "publishers", "best_effort", "resubscribe")
+                 "publishers", "best_effort", "resubscribe", "warned_type")
 
     def __init__(self, topic, type_name, cls, record):
         self.topic, self.type, self.cls, self.record = topic, type_name, cls, record
@@ -122,6 +131,7 @@ class _Entry:
         self.publishers = 0
         self.best_effort = False
         self.resubscribe = False
+        self.warned_type = False
 
 
 class Recorder(Node):
@@ -132,6 +142,8 @@ class Recorder(Node):
         try:
             self._setup()
         except (RecorderError, BagWriteError, MsgDefError) as exc:
+            if getattr(self, "writer", None) is not None:
+                self.writer.close()
             self.destroy_node()
             raise RecorderError(str(exc)) from exc
 
@@ -154,7 +166,7 @@ class Recorder(Node):
                                           "memory before it is written to the file",
                                           ParameterType.PARAMETER_DOUBLE,
                                           floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1.0)])
-        self.poll_period = self._declare("poll_period", 0.01, "s, how often the subscriptions are drained",
+        self.poll_period = self._declare("poll_period", 0.02, "s, how often the subscriptions are drained",
                                          ParameterType.PARAMETER_DOUBLE,
                                          floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.1)])
         topics = list(dict.fromkeys(str(t) for t in topics))
@@ -165,6 +177,7 @@ class Recorder(Node):
         if not bag:
             bag = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.writer = None
         self.writer = BagWriter(bag, metadata=metadata)
         self._group = _DrainedGroup()
         self._entries: dict[str, _Entry] = {}
@@ -178,16 +191,29 @@ class Recorder(Node):
                 self._add(t, KNOWN_TYPES[t], record=True)
             else:
                 self._pending.append(t)
-        if self.sim_time and "/clock" not in self._entries:
-            self._add("/clock", KNOWN_TYPES["/clock"], record=False)   # for log times only
+        if self.sim_time:
+            if "/clock" not in self._entries:
+                self._add("/clock", KNOWN_TYPES["/clock"], record=False)   # for log times only
+            # rclpy's TimeSource subscription wakes the executor for every /clock message (~10 %
+            # of a core at 1 kHz); the node clock follows the drained /clock stream instead.
+            for sub in list(self.subscriptions):
+                if sub.topic_name == "/clock" and sub.callback_group is not self._group:
+                    self.destroy_subscription(sub)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(self.poll_period, self.poll, clock=steady)
-        self._discovery_timer = (self.create_timer(0.5, self._discover, clock=steady)
-                                 if self._pending else None)
+        self._graph_timer = self.create_timer(1.0, self._check_graph, clock=steady)
         self.get_logger().info(
             f"recording {len(topics)} topics to bag {self.writer.path} (file {self.writer.mcap_path.name})"
             + (f"; waiting for the types of {', '.join(self._pending)}" if self._pending else "")
             + ("; log times in simulated time (/clock)" if self.sim_time else ""))
+
+    def _on_set_parameters(self, params):
+        for p in params:
+            if p.name == "use_sim_time" and bool(p.value) != self.sim_time:
+                return SetParametersResult(successful=False,
+                                           reason="the recorder's use_sim_time can only be set at start")
+        return SetParametersResult(successful=True)
 
     # -- subscriptions ----------------------------------------------------------------------
 
@@ -211,13 +237,32 @@ class Recorder(Node):
         self._subscribe(entry)
 
     def _subscribe(self, entry: _Entry):
-        events = SubscriptionEventCallbacks(incompatible_qos=lambda ev, e=entry: self._incompatible(e, ev))
-        entry.sub = self.create_subscription(entry.cls, entry.topic, lambda _m: None, self._qos_for(entry),
-                                             callback_group=self._group, event_callbacks=events, raw=True)
+        # No QoS event handlers: each one is a waitable the executor would rebuild into its wait
+        # set on every wake-up (measured: 3.5 ms per wake with 8 subscriptions). Incompatible
+        # publishers are found by _check_graph instead.
+        entry.sub = self.create_subscription(
+            entry.cls, entry.topic, lambda _m: None, self._qos_for(entry), callback_group=self._group,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False), raw=True)
+        entry.best_effort = entry.sub.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
 
-    def _incompatible(self, entry: _Entry, _event):
-        if not entry.best_effort:
-            entry.resubscribe = True   # done in poll(), outside the subscription's own event handler
+    def _check_graph(self):
+        """Once a second: subscribe topics whose type has appeared; re-subscribe best effort
+        where a publisher offers only best effort (a reliable request would not match it)."""
+        for entry in self._entries.values():
+            try:
+                infos = self.get_publishers_info_by_topic(entry.topic)
+            except Exception:
+                continue
+            others = {i.topic_type for i in infos} - {entry.type}
+            if others and not entry.warned_type:
+                entry.warned_type = True
+                self.get_logger().warn(f"{entry.topic} is published as {', '.join(sorted(others))}, "
+                                       f"not {entry.type}: those messages are not recorded")
+            if not entry.best_effort and any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                                             for i in infos if i.topic_type == entry.type):
+                entry.resubscribe = True
+        if self._pending:
+            self._discover()
 
     def _discover(self):
         found = dict(self.get_topic_names_and_types())
@@ -233,8 +278,6 @@ class Recorder(Node):
                 self.get_logger().info(f"found topic {t} ({types[0]}); recording it")
             except RecorderError as exc:
                 self.get_logger().error(f"cannot record {t}: {exc}")
-        if not self._pending and self._discovery_timer is not None:
-            self._discovery_timer.cancel()
 
     def _register(self, entry: _Entry):
         infos = []
@@ -281,9 +324,13 @@ class Recorder(Node):
                 self.destroy_subscription(entry.sub)
                 entry.best_effort, entry.resubscribe = True, False
                 self._subscribe(entry)
+                self._drain_one(entry, batch)
         if batch:
             batch.sort(key=lambda m: (m[0], m[1]))
+            sim = self._sim_ns
             self._write(batch)
+            if self.sim_time and self._sim_ns is not None and self._sim_ns != sim:
+                self.get_clock().set_ros_time_override(Time(nanoseconds=self._sim_ns, clock_type=ClockType.ROS_TIME))
         now = time.monotonic()
         if now - self._last_flush >= self.flush_period:
             self._last_flush = now

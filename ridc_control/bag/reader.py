@@ -41,7 +41,6 @@ __all__ = ["load_bag", "Bag", "Topic", "BagError", "BagWarning", "mcap_files"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _BQ = struct.Struct("<BQ").unpack_from
-_H = struct.Struct("<H").unpack_from
 _CHUNK_HEAD = struct.Struct("<QQQII").unpack_from  # start, end, uncompressed size, crc, len(compression)
 _Q = struct.Struct("<Q").unpack_from
 _YamlLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -74,8 +73,15 @@ def _decompressor(name):
     return None
 
 
+class _Damaged(Exception):
+    pass
+
+
 def _parse(cls, data):
-    return cls.read(ReadDataStream(BytesIO(data)))
+    try:
+        return cls.read(ReadDataStream(BytesIO(data)))
+    except Exception as exc:   # truncated fields, bad UTF-8, ...
+        raise _Damaged(f"{cls.__name__} record does not parse ({type(exc).__name__})") from None
 
 
 class _Scan:
@@ -127,19 +133,14 @@ def _scan_records(sc: _Scan, b, pos, end, top, positions):
                 sc.problems.append(f"message record{where} at byte {pos} is too short")
                 return pos, True
             append(pos)
+        elif op in (0x03, 0x04, 0x0C, 0x01):
+            try:
+                _meta_record(sc, op, b[pos + 9:nxt])
+            except _Damaged as exc:
+                sc.problems.append(f"{exc}{where} at byte {pos}")
+                return pos, True
         elif op == 0x06 and top:
             _read_chunk(sc, b, pos + 9, nxt, positions)
-        elif op == 0x03:
-            s = _parse(Schema, b[pos + 9:nxt])
-            sc.schemas[s.id] = s
-        elif op == 0x04:
-            c = _parse(Channel, b[pos + 9:nxt])
-            sc.channels[c.id] = c
-        elif op == 0x0C:
-            m = _parse(Metadata, b[pos + 9:nxt])
-            sc.metadata[m.name] = dict(m.metadata)
-        elif op == 0x01:
-            sc.header = _parse(Header, b[pos + 9:nxt])
         elif op == 0x0F and top:   # DataEnd
             return nxt, False
         elif op == 0x00:
@@ -147,6 +148,20 @@ def _scan_records(sc: _Scan, b, pos, end, top, positions):
             return pos, True
         pos = nxt
     return pos, False
+
+
+def _meta_record(sc: _Scan, op, rec):
+    if op == 0x03:
+        s = _parse(Schema, rec)
+        sc.schemas[s.id] = s
+    elif op == 0x04:
+        c = _parse(Channel, rec)
+        sc.channels[c.id] = c
+    elif op == 0x0C:
+        m = _parse(Metadata, rec)
+        sc.metadata[m.name] = dict(m.metadata)
+    else:
+        sc.header = _parse(Header, rec)
 
 
 def _read_chunk(sc: _Scan, b, start, end, file_positions):
@@ -208,16 +223,20 @@ def _read_summary(sc: _Scan, buf, size):
             sc.problems.append(f"summary section is damaged after byte {pos}; rest ignored")
             break
         rec = buf[pos + 9:nxt]
-        if op == 0x03:
-            s = _parse(Schema, rec)
-            sc.schemas.setdefault(s.id, s)
-        elif op == 0x04:
-            c = _parse(Channel, rec)
-            sc.channels.setdefault(c.id, c)
-        elif op == 0x0B:
-            sc.statistics = _parse(Statistics, rec)
-        elif op == 0x08:
-            sc.chunk_offsets.append(_parse(ChunkIndex, rec).chunk_start_offset)
+        try:
+            if op == 0x03:
+                s = _parse(Schema, rec)
+                sc.schemas.setdefault(s.id, s)
+            elif op == 0x04:
+                c = _parse(Channel, rec)
+                sc.channels.setdefault(c.id, c)
+            elif op == 0x0B:
+                sc.statistics = _parse(Statistics, rec)
+            elif op == 0x08:
+                sc.chunk_offsets.append(_parse(ChunkIndex, rec).chunk_start_offset)
+        except _Damaged as exc:
+            sc.problems.append(f"summary: {exc} at byte {pos}; rest of the summary ignored")
+            break
         pos = nxt
     return True, data_end
 

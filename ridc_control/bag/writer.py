@@ -24,9 +24,8 @@ import time
 from pathlib import Path
 
 import yaml
-from mcap import __version__ as _MCAP_VERSION
-from mcap.writer import CompressionType, Writer
 
+from .mcap_writer import McapWriter
 from .msgdefs import full_text, normalize_type, type_hash
 
 __all__ = ["BagWriter", "BagWriteError", "qos_profile", "qos_yaml", "INFINITE_NS", "ROS_DISTRO"]
@@ -80,24 +79,29 @@ def qos_profile(history="keep_last", depth=10, reliability="reliable", durabilit
     return out
 
 
+_Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def _yaml(data) -> str:
+    return yaml.dump(data, Dumper=_Dumper, default_flow_style=False, sort_keys=False)
+
+
 def qos_yaml(profiles) -> str:
     """The ``offered_qos_profiles`` channel metadata string (YAML block sequence, as rosbag2)."""
     profiles = [qos_profile(**p) for p in profiles]
     if not profiles:
         return "[]"
-    return yaml.safe_dump(profiles, default_flow_style=False, sort_keys=False).rstrip("\n")
+    return _yaml(profiles).rstrip("\n")
 
 
 class _Topic:
-    __slots__ = ("name", "type", "channel_id", "qos", "hash", "count")
+    __slots__ = ("name", "type", "channel_id", "qos", "hash")
 
     def __init__(self, name, type_, channel_id, qos, hash_):
         self.name, self.type, self.channel_id, self.qos, self.hash = name, type_, channel_id, qos, hash_
-        self.count = 0
 
 
-_COMPRESSION = {"none": CompressionType.NONE, "": CompressionType.NONE,
-                "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+_COMPRESSION = ("none", "", "zstd", "lz4")
 
 
 class BagWriter:
@@ -126,19 +130,14 @@ class BagWriter:
             self._stream = open(self.mcap_path, "wb")
         except OSError as exc:
             raise BagWriteError(f"cannot create bag {self.path}: {exc.strerror or exc}") from exc
-        self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=_COMPRESSION[compression])
         if library is None:
-            library = f"ridc_control {_package_version()} BagWriter; mcap-python/{_MCAP_VERSION}"
-        self._writer.start(profile="ros2", library=library)
+            library = f"ridc_control {_package_version()} BagWriter"
+        self._writer = McapWriter(self._stream, profile="ros2", library=library, chunk_size=chunk_size,
+                                  compression=self._compression)
         if self.metadata:
             self._writer.add_metadata(metadata_name, self.metadata)
         self._topics: dict[str, _Topic] = {}
-        self._by_channel: dict[int, _Topic] = {}
         self._schemas: dict[str, int] = {}
-        self._count = 0
-        self._t_min = None
-        self._t_max = None
         self._closed = False
         self._metadata_period = float(metadata_period)
         self._last_metadata = time.monotonic()
@@ -167,9 +166,9 @@ class BagWriter:
             self._schemas[type_name] = schema_id
         cid = self._writer.register_channel(topic, "cdr", schema_id,
                                             {"offered_qos_profiles": qos, "topic_type_hash": hash_})
+        self._stream.flush()
         t = _Topic(topic, type_name, cid, [qos_profile(**p) for p in offered_qos_profiles], hash_)
         self._topics[topic] = t
-        self._by_channel[cid] = t
         return cid
 
     def has_topic(self, topic) -> bool:
@@ -183,27 +182,20 @@ class BagWriter:
     def write(self, channel_id: int, data: bytes, log_time: int, publish_time: int | None = None,
               sequence: int = 0):
         """Append one serialized message to the channel ``channel_id`` (from :meth:`add_topic`).
-        Times in integer nanoseconds; ``publish_time`` defaults to ``log_time``."""
-        t = self._by_channel[channel_id]
-        log_time = int(log_time)
-        self._writer.add_message(channel_id, log_time, data,
-                                 log_time if publish_time is None else int(publish_time),
-                                 int(sequence) & 0xFFFFFFFF)
-        t.count += 1
-        self._count += 1
-        if self._t_min is None or log_time < self._t_min:
-            self._t_min = log_time
-        if self._t_max is None or log_time > self._t_max:
-            self._t_max = log_time
+        Times are integer nanoseconds; ``publish_time`` defaults to ``log_time``; ``sequence``
+        is kept modulo 2**32."""
+        self._writer.add_message(channel_id, log_time, data, log_time if publish_time is None else publish_time,
+                                 sequence & 0xFFFFFFFF)
 
     @property
     def message_count(self) -> int:
-        return self._count
+        return sum(self._writer.channel_counts.values())
 
     @property
     def counts(self) -> dict[str, int]:
         """Messages written so far, per topic."""
-        return {name: t.count for name, t in self._topics.items()}
+        c = self._writer.channel_counts
+        return {name: c[t.channel_id] for name, t in self._topics.items()}
 
     def flush(self):
         """End the open chunk and pass all data to the OS (a crash after this loses nothing
@@ -223,8 +215,7 @@ class BagWriter:
         self._closed = True
         try:
             self._writer.flush()
-            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-                self._bag_info(), default_flow_style=False, sort_keys=False)})
+            self._writer.add_metadata("rosbag2", {"serialized_metadata": _yaml(self._bag_info())})
             self._writer.finish()
         finally:
             self._stream.close()
@@ -243,33 +234,34 @@ class BagWriter:
             raise BagWriteError(f"bag {self.path} is closed")
 
     def _bag_info(self) -> dict:
-        start = self._t_min or 0
-        duration = (self._t_max - self._t_min) if self._count else 0
+        span = self._writer.time_range
+        start, duration = (span[0], span[1] - span[0]) if span else (0, 0)
+        counts = self.counts
+        total = sum(counts.values())
         rel = self.mcap_path.name
         return {
             "version": METADATA_VERSION,
             "storage_identifier": "mcap",
             "duration": {"nanoseconds": duration},
             "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": self._count,
+            "message_count": total,
             "topics_with_message_count": [
                 {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
                                     "offered_qos_profiles": t.qos, "type_description_hash": t.hash},
-                 "message_count": t.count}
+                 "message_count": counts[t.name]}
                 for t in self._topics.values()],
             # chunk compression is internal to the MCAP storage: rosbag2 leaves these empty
             "compression_format": "",
             "compression_mode": "",
             "relative_file_paths": [rel],
             "files": [{"path": rel, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": self._count}],
+                       "duration": {"nanoseconds": duration}, "message_count": total}],
             "custom_data": dict(self.metadata) or None,
             "ros_distro": self.ros_distro,
         }
 
     def _write_metadata_yaml(self):
-        text = yaml.safe_dump({"rosbag2_bagfile_information": self._bag_info()},
-                              default_flow_style=False, sort_keys=False)
+        text = _yaml({"rosbag2_bagfile_information": self._bag_info()})
         tmp = self.path / "metadata.yaml.tmp"
         tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, self.path / "metadata.yaml")

@@ -1,0 +1,216 @@
+"""ridc_control.bag writing: rosbag2's schema format, metadata.yaml, the MCAP records, and that
+third-party readers (rosbags, mcap + mcap_ros2) open the bags and decode what was written."""
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from ridc_control.bag import BagWriteError, BagWriter, full_text, qos_profile, type_hash
+from ridc_control.bag.msgdefs import find_interface_file
+
+import bag_helpers as bh
+
+SEP = "\n" + "=" * 80 + "\n"
+
+
+def msg(name):
+    pkg, typ = name.split("/")
+    return (Path(sys.prefix) / "share" / pkg / "msg" / f"{typ}.msg").read_text()
+
+
+def test_schema_of_nested_types_follows_rosbag2():
+    # root text, then each dependency depth-first, sorted, once, named as the .msg file names it
+    assert full_text("sensor_msgs/msg/JointState") == (
+        msg("sensor_msgs/JointState") + SEP + "MSG: std_msgs/Header\n" + msg("std_msgs/Header")
+        + SEP + "MSG: builtin_interfaces/Time\n" + msg("builtin_interfaces/Time"))
+    assert full_text("trajectory_msgs/msg/JointTrajectory") == (
+        msg("trajectory_msgs/JointTrajectory") + SEP + "MSG: std_msgs/Header\n" + msg("std_msgs/Header")
+        + SEP + "MSG: builtin_interfaces/Time\n" + msg("builtin_interfaces/Time")
+        + SEP + "MSG: trajectory_msgs/JointTrajectoryPoint\n" + msg("trajectory_msgs/JointTrajectoryPoint")
+        + SEP + "MSG: builtin_interfaces/Duration\n" + msg("builtin_interfaces/Duration"))
+    # Float64MultiArray -> MultiArrayLayout -> MultiArrayDimension; each type only once
+    text = full_text("std_msgs/msg/Float64MultiArray")
+    assert [ln for ln in text.splitlines() if ln.startswith("MSG: ")] == [
+        "MSG: std_msgs/MultiArrayLayout", "MSG: std_msgs/MultiArrayDimension"]
+    pe = full_text("rcl_interfaces/msg/ParameterEvent")
+    assert [ln for ln in pe.splitlines() if ln.startswith("MSG: ")] == [
+        "MSG: builtin_interfaces/Time", "MSG: rcl_interfaces/Parameter", "MSG: rcl_interfaces/ParameterValue"]
+    assert full_text("rosgraph_msgs/msg/Clock").startswith(msg("rosgraph_msgs/Clock") + SEP)
+
+
+def test_definitions_come_from_the_installed_packages():
+    f = find_interface_file("sensor_msgs/msg/JointState")
+    assert Path(sys.prefix) in f.parents or "share" in f.parts
+    assert not str(f).startswith(str(Path(__file__).resolve().parents[1] / "ridc_control"))
+    h = type_hash("sensor_msgs/msg/JointState")
+    assert h.startswith("RIHS01_") and len(h) == 7 + 64
+
+
+def test_qos_profile_validation():
+    with pytest.raises(ValueError, match="reliability"):
+        qos_profile(reliability="sometimes")
+
+
+def _write_small_bag(path, n=300):
+    w = BagWriter(path, metadata={"law": "ffc", "steady_start": "6.283185307179586"})
+    cj = w.add_topic("/joint_states", "sensor_msgs/msg/JointState", [qos_profile(depth=1000)])
+    cd = w.add_topic("/desired_state", "trajectory_msgs/msg/JointTrajectory", [qos_profile(depth=1000)])
+    cc = w.add_topic("/clock", "rosgraph_msgs/msg/Clock", [])
+    for k in range(n):
+        ns = 1_000_000_000 + k * 1_000_000
+        w.write(cc, bh.clock(ns), ns, ns, k)
+        w.write(cj, bh.joint_state(ns, [k, -k], [0.5 * k, 1], [2, 3]), ns + 10, ns, k)
+        w.write(cd, bh.desired(ns, [k + 0.25, 0], [1, 1], [0, 0]), ns + 20, ns, k)
+        if k % 100 == 0:
+            w.flush()
+    w.close()
+    return w
+
+
+def test_bag_directory_layout_and_metadata(tmp_path):
+    w = _write_small_bag(tmp_path / "run1")
+    d = tmp_path / "run1"
+    assert sorted(p.name for p in d.iterdir()) == ["metadata.yaml", "run1_0.mcap"]
+    info = yaml.safe_load((d / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    assert info["relative_file_paths"] == ["run1_0.mcap"]
+    assert info["message_count"] == 900
+    assert info["starting_time"] == {"nanoseconds_since_epoch": 1_000_000_000}
+    assert info["duration"] == {"nanoseconds": 299 * 1_000_000 + 20}
+    assert info["compression_format"] == "" and info["compression_mode"] == ""
+    assert info["custom_data"] == {"law": "ffc", "steady_start": "6.283185307179586"}
+    assert info["ros_distro"]
+    topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+    assert {k: v["message_count"] for k, v in topics.items()} == {
+        "/joint_states": 300, "/desired_state": 300, "/clock": 300}
+    js = topics["/joint_states"]["topic_metadata"]
+    assert js["type"] == "sensor_msgs/msg/JointState" and js["serialization_format"] == "cdr"
+    assert js["type_description_hash"] == type_hash("sensor_msgs/msg/JointState")
+    assert js["offered_qos_profiles"][0]["reliability"] == "reliable"
+    assert js["offered_qos_profiles"][0]["history"] == "keep_last"
+    assert info["files"][0]["message_count"] == 900
+    assert w.counts == {"/joint_states": 300, "/desired_state": 300, "/clock": 300}
+
+
+def test_mcap_records(tmp_path):
+    _write_small_bag(tmp_path / "run1")
+    with open(tmp_path / "run1" / "run1_0.mcap", "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == "ros2" and header.library
+        summary = reader.get_summary()
+        schemas = {s.name: s for s in summary.schemas.values()}
+        assert set(schemas) == {"sensor_msgs/msg/JointState", "trajectory_msgs/msg/JointTrajectory",
+                                "rosgraph_msgs/msg/Clock"}
+        assert all(s.encoding == "ros2msg" for s in schemas.values())
+        assert schemas["sensor_msgs/msg/JointState"].data.decode() == full_text("sensor_msgs/msg/JointState")
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert set(ch.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+        by_topic = {c.topic: c.id for c in summary.channels.values()}
+        assert yaml.safe_load(summary.channels[by_topic["/joint_states"]].metadata["offered_qos_profiles"])[0]["depth"] == 1000
+        assert summary.channels[by_topic["/clock"]].metadata["offered_qos_profiles"] == "[]"
+        stats = summary.statistics
+        assert stats.message_count == 900 and stats.channel_count == 3 and stats.schema_count == 3
+        assert {c: stats.channel_message_counts[i] for c, i in by_topic.items()} == {
+            "/joint_states": 300, "/desired_state": 300, "/clock": 300}
+        assert summary.chunk_indexes and len(summary.chunk_indexes) >= 3
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["ridc_control"] == {"law": "ffc", "steady_start": "6.283185307179586"}
+        serialized = yaml.safe_load(meta["rosbag2"]["serialized_metadata"])
+        assert serialized["message_count"] == 900 and serialized["version"] == 9
+        decoded = [(c.topic, m.log_time, m.publish_time, d) for _, c, m, d in reader.iter_decoded_messages(
+            topics=["/joint_states"], log_time_order=True)]
+    assert len(decoded) == 300
+    assert [d.position[0] for *_, d in decoded] == list(range(300))
+    assert decoded[5][1] == 1_000_000_000 + 5_000_000 + 10 and decoded[5][2] == 1_000_000_000 + 5_000_000
+    assert list(decoded[7][3].name) == ["joint1", "joint2"]
+
+
+def test_rosbags_reads_directory_and_bare_mcap(tmp_path):
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import Reader
+    _write_small_bag(tmp_path / "run1")
+    d = tmp_path / "run1"
+    for path in (d, d / "run1_0.mcap"):
+        with Reader(path) as r:
+            assert r.message_count == 900
+            conns = {c.topic: c for c in r.connections}
+            assert conns["/desired_state"].msgtype == "trajectory_msgs/msg/JointTrajectory"
+            assert conns["/desired_state"].msgcount == 300
+            assert conns["/joint_states"].ext.offered_qos_profiles[0].depth == 1000
+            if path == d:   # (rosbags takes the hash from metadata.yaml only)
+                assert conns["/joint_states"].digest == type_hash("sensor_msgs/msg/JointState")
+    # the types rosbags builds from our schema texts decode the messages
+    with AnyReader([d]) as r:
+        conns = [c for c in r.connections if c.topic == "/desired_state"]
+        values = [r.deserialize(raw, c.msgtype) for c, _t, raw in r.messages(connections=conns)]
+    assert [v.points[0].positions[0] for v in values] == [k + 0.25 for k in range(300)]
+    assert values[3].header.stamp.nanosec == 3_000_000
+
+
+def test_bag_path_must_be_new(tmp_path):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("")
+    with pytest.raises(BagWriteError, match="not empty"):
+        BagWriter(tmp_path / "full")
+    w = BagWriter(tmp_path / "empty_ok")
+    w.close()
+    with pytest.raises(BagWriteError, match="closed"):
+        w.flush()
+
+
+def test_compressed_chunks_read_back(tmp_path):
+    from ridc_control.bag import load_bag
+    w = BagWriter(tmp_path / "z", compression="zstd")
+    c = w.add_topic("/x", "std_msgs/msg/Float64MultiArray")
+    for k in range(500):
+        w.write(c, bh.array([k, 2 * k]), k)
+        if k % 100 == 99:
+            w.flush()
+    w.close()
+    bag = load_bag(tmp_path / "z")
+    np.testing.assert_array_equal(bag["/x"]["data"][:, 1], 2 * np.arange(500))
+    assert bag.complete and not bag.problems
+
+
+def test_mcap_indexes_point_at_their_records(tmp_path):
+    """Footer CRC, summary offsets and every message index entry of the file written here."""
+    import struct
+    import zlib
+    from mcap.stream_reader import StreamReader
+    _write_small_bag(tmp_path / "run1")
+    path = tmp_path / "run1" / "run1_0.mcap"
+    d = path.read_bytes()
+    op, _ln, summary_start, offsets_start, crc = struct.unpack_from("<BQQQI", d, len(d) - 37)
+    assert op == 0x02 and zlib.crc32(d[summary_start:len(d) - 12]) == crc
+    pos = offsets_start
+    while pos < len(d) - 37:
+        _op, ln = struct.unpack_from("<BQ", d, pos)
+        group, start, length = struct.unpack_from("<BQQ", d, pos + 9)
+        assert d[start] == group and start + length <= offsets_start
+        pos += 9 + ln
+    with open(path, "rb") as fh:
+        list(StreamReader(fh, validate_crcs=True).records)
+    with open(path, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    checked = 0
+    for ci in summary.chunk_indexes:
+        c = ci.chunk_start_offset
+        assert d[c] == 0x06
+        clen = struct.unpack_from("<I", d, c + 9 + 28)[0]
+        records = c + 9 + 40 + clen
+        for cid, off in ci.message_index_offsets.items():
+            assert d[off] == 0x07 and struct.unpack_from("<H", d, off + 9)[0] == cid
+            n = struct.unpack_from("<I", d, off + 11)[0] // 16
+            for i in range(n):
+                t, o = struct.unpack_from("<QQ", d, off + 15 + 16 * i)
+                mop, _l, mch, _s, mlt = struct.unpack_from("<BQHIQ", d, records + o)
+                assert (mop, mch, mlt) == (0x05, cid, t)
+                checked += 1
+    assert checked == 900

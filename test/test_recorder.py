@@ -1,0 +1,245 @@
+"""The real recorder executable on a private ROS domain: a known sequence from
+test/suite_publisher.py is recorded without loss, opens in rosbags and mcap/mcap_ros2 with the
+published values, survives SIGKILL up to its last flush, and reports bad parameters clearly."""
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import private_ros_env
+from ridc_control.bag import BagWarning, load_bag, type_hash
+
+HERE = Path(__file__).resolve().parent
+RECORDER = Path(sys.prefix) / "lib" / "ridc_control" / "recorder_node"
+PUBLISHER = HERE / "suite_publisher.py"
+sys.path.insert(0, str(HERE))
+from suite_publisher import expected  # noqa: E402
+
+SUITE = ["/joint_states", "/desired_state", "/effort_controller/commands", "/controller/internals",
+         "/plant/status"]
+
+pytestmark = pytest.mark.skipif(not RECORDER.exists(),
+                                reason=f"{RECORDER} missing: run tools/ament_layout.py")
+
+
+class Recorder:
+    """The recorder_node executable as a subprocess with a parameter file."""
+
+    def __init__(self, tmp_path, env, bag, **params):
+        params = {"bag": str(bag), **params}
+        self.params_file = tmp_path / f"recorder_{Path(bag).name}.yaml"
+        self.params_file.write_text(yaml.safe_dump({"recorder": {"ros__parameters": params}}))
+        self.log = tmp_path / f"recorder_{Path(bag).name}.log"
+        self._fh = open(self.log, "w")
+        self.proc = subprocess.Popen([str(RECORDER), "--ros-args", "--params-file", str(self.params_file)],
+                                     env=env, stdout=self._fh, stderr=subprocess.STDOUT)
+
+    def text(self):
+        return self.log.read_text()
+
+    def wait_ready(self, timeout=30):
+        deadline = time.monotonic() + timeout
+        while "recording " not in self.text():
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                raise AssertionError(f"recorder did not start:\n{self.text()}")
+            time.sleep(0.05)
+
+    def stop(self, sig=signal.SIGINT, timeout=30):
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            return self.proc.wait(timeout=timeout)
+        finally:
+            self.kill()
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+        self._fh.close()
+
+
+@pytest.fixture
+def recorders():
+    started = []
+    yield started
+    for r in started:      # never leave a recorder running
+        r.kill()
+
+
+def publish(env, *args, timeout=120):
+    out = subprocess.run([sys.executable, str(PUBLISHER), *args], env=env, capture_output=True,
+                         text=True, timeout=timeout)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])["published"]
+
+
+def check_values(bag, n):
+    t, q, qd, eff, q_des, qd_des, qdd_des, tau = expected(np.arange(n))
+    js = bag["/joint_states"]
+    np.testing.assert_array_equal(js["stamp_ns"], np.arange(n) * 1_000_000)
+    np.testing.assert_array_equal(js["position"], q)
+    np.testing.assert_array_equal(js["velocity"], qd)
+    np.testing.assert_array_equal(js["effort"], eff)
+    des = bag["/desired_state"]
+    np.testing.assert_array_equal(des["positions"], q_des)
+    np.testing.assert_array_equal(des["accelerations"], qdd_des)
+    np.testing.assert_array_equal(bag["/effort_controller/commands"]["data"], tau)
+    internals = bag["/controller/internals"]
+    np.testing.assert_array_equal(internals["stamp"], t)
+    np.testing.assert_array_equal(internals["overruns"], np.arange(n) + 16)
+
+
+def test_lockstep_recording_is_complete_and_readable_everywhere(tmp_path, recorders):
+    env = private_ros_env()
+    bag_dir = tmp_path / "lockstep"
+    meta = {"law": "ffc", "scenario": "study", "mode": "lockstep", "steady_start": "6.283185307179586"}
+    rec = Recorder(tmp_path, env, bag_dir, metadata_json=json.dumps(meta), use_sim_time=True)
+    recorders.append(rec)
+    rec.wait_ready()
+    n = 3000
+    # 1500 samples/s: faster than the suite's lockstep runs (~1100 steps/s); the as-fast-as-possible
+    # burst is measured by bench/bench_recorder.py
+    published = publish(env, "--steps", str(n), "--rate", "1500", "--clock")
+    assert rec.stop(signal.SIGINT) == 0, rec.text()
+    assert "closed" in rec.text()
+
+    # metadata.yaml, the Statistics record and the reader agree with what was published
+    info = yaml.safe_load((bag_dir / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    listed = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    for topic, count in published.items():
+        assert listed[topic] == count, (topic, listed, published)
+    assert info["custom_data"] == meta
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    mcap_file = bag_dir / info["relative_file_paths"][0]
+    with open(mcap_file, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        stats = {summary.channels[c].topic: n_ for c, n_ in summary.statistics.channel_message_counts.items()}
+        assert {t: stats[t] for t in published} == published
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert channels["/joint_states"].metadata["topic_type_hash"] == type_hash("sensor_msgs/msg/JointState")
+        qos = yaml.safe_load(channels["/joint_states"].metadata["offered_qos_profiles"])
+        assert qos and qos[0]["reliability"] == "reliable"
+        assert {m.name: m.metadata for m in reader.iter_metadata()}["ridc_control"] == meta
+        des = [m.points[0].positions[0] for *_, m in reader.iter_decoded_messages(topics=["/desired_state"])]
+    np.testing.assert_array_equal(des, expected(np.arange(n))[4][:, 0])
+
+    # rosbags: the directory and the bare file
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import Reader
+    for path in (bag_dir, mcap_file):
+        with Reader(path) as r:
+            counts = {c.topic: c.msgcount for c in r.connections}
+            assert {t: counts[t] for t in published} == published
+    with AnyReader([bag_dir]) as r:
+        conns = [c for c in r.connections if c.topic == "/joint_states"]
+        pos = [r.deserialize(raw, c.msgtype).position[1] for c, _t, raw in r.messages(connections=conns)]
+    np.testing.assert_array_equal(pos, expected(np.arange(n))[1][:, 1])
+
+    # the notebook API: values as published; log times are simulated time (the last /clock)
+    bag = load_bag(bag_dir)
+    assert bag.complete and not bag.problems
+    check_values(bag, n)
+    js = bag["/joint_states"]
+    # log time = the last /clock value received before the message; the free-running publisher
+    # lets the /clock and /joint_states deliveries drift apart by a few samples
+    clock_values = set(bag["/clock"]["stamp_ns"].tolist()) | {0}
+    assert set(js["log_time_ns"].tolist()) <= clock_values
+    lag = js["log_time_ns"] - js["stamp_ns"]
+    assert np.all(np.abs(lag) <= 100_000_000) and np.median(lag) == 0
+    assert np.all(js["publish_time_ns"] > 1e18)   # source timestamps: wall clock
+
+
+def test_realtime_sigterm_discovery_and_sigkill(tmp_path, recorders, ros_env):
+    """Two recorders of one realtime stream: A (plus a topic of unknown type) stops with
+    SIGTERM; B is SIGKILLed and still yields everything up to its last flush."""
+    import rclpy
+    from std_msgs.msg import String
+    rec_a = Recorder(tmp_path, ros_env, tmp_path / "a", topics=SUITE + ["/extra/notes", "/extra/lossy"])
+    rec_b = Recorder(tmp_path, ros_env, tmp_path / "b", metadata_json='{"law": "idc"}', flush_period=0.2)
+    recorders.extend([rec_a, rec_b])
+    rec_a.wait_ready()
+    rec_b.wait_ready()
+    assert "waiting for the types of /extra/notes, /extra/lossy" in rec_a.text()
+    rclpy.init()
+    try:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        node = rclpy.create_node("notes_publisher")
+        pub = node.create_publisher(String, "/extra/notes", 10)
+        lossy = node.create_publisher(String, "/extra/lossy", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() < 1 or lossy.get_subscription_count() < 1:
+            assert time.monotonic() < deadline, rec_a.text()   # A found the types and subscribed
+            time.sleep(0.05)
+        for i in range(5):
+            pub.publish(String(data=f"note {i}"))
+            lossy.publish(String(data=f"lossy {i}"))    # a best-effort publisher: matched best effort
+            time.sleep(0.02)
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+        n = 1000
+        published = publish(ros_env, "--steps", str(n), "--rate", "1000", "--wait-subscribers", "2")
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    time.sleep(0.6)          # > B's flush_period: everything B received is in its file
+    rec_b.stop(signal.SIGKILL)
+    t0 = time.monotonic()
+    assert rec_a.stop(signal.SIGTERM) == 0, rec_a.text()
+    assert time.monotonic() - t0 < 10
+
+    bag = load_bag(tmp_path / "a")
+    assert bag.complete and not bag.problems
+    assert {t: bag[t].count for t in published} == published
+    assert list(bag["/extra/notes"]["data"]) == [f"note {i}" for i in range(5)]
+    assert list(bag["/extra/lossy"]["data"]) == [f"lossy {i}" for i in range(5)]
+    assert "best_effort" in bag["/extra/lossy"].qos
+    check_values(bag, n)
+    js = bag["/joint_states"]
+    delay = js["log_time_ns"] - js["publish_time_ns"]   # receive - send, both wall clock
+    assert np.all(delay >= 0) and np.median(delay) < 50_000_000
+    assert np.all(np.diff(js["log_time"]) >= 0)
+
+    assert (tmp_path / "b" / "metadata.yaml").exists()
+    with pytest.warns(BagWarning, match="no summary/footer"):
+        killed = load_bag(tmp_path / "b")
+    assert not killed.complete and killed.metadata == {"law": "idc"}
+    assert {t: killed[t].count for t in published} == published
+    check_values(killed, n)
+
+
+def test_bad_parameters_raise_clear_errors(ros_env, tmp_path):
+    import rclpy
+    from rclpy.parameter import Parameter
+    from ridc_control.recorder_node import Recorder as RecorderNode, RecorderError
+    rclpy.init()
+    try:
+        for name, value, message in [("metadata_json", "[1, 2]", "must be a JSON object"),
+                                     ("metadata_json", "{law: ffc", "not valid JSON"),
+                                     ("topics", ["joint_states"], "must be absolute")]:
+            with pytest.raises(RecorderError, match=message):
+                RecorderNode(parameter_overrides=[Parameter("bag", value=str(tmp_path / name)),
+                                                  Parameter(name, value=value)])
+    finally:
+        rclpy.try_shutdown()
+
+
+def test_bad_parameters_exit_without_traceback(tmp_path, recorders):
+    env = private_ros_env()
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "metadata.yaml").write_text("x")
+    taken = Recorder(tmp_path, env, tmp_path / "taken")
+    bad_json = Recorder(tmp_path, env, tmp_path / "bad", metadata_json="{law: ffc")
+    recorders.extend([taken, bad_json])
+    assert taken.proc.wait(timeout=30) == 2
+    assert "not empty" in taken.text() and "Traceback" not in taken.text()
+    assert (tmp_path / "taken" / "metadata.yaml").read_text() == "x"
+    assert bad_json.proc.wait(timeout=30) == 2
+    assert "not valid JSON" in bad_json.text() and "Traceback" not in bad_json.text()
