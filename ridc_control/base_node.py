@@ -121,7 +121,7 @@ class HotLoop:
 
     def spin(self):
         ctx = self.node.context
-        while ctx.ok():
+        while ctx.ok() and not stop_requested():
             self.spin_once()
 
     def take_until(self, deadline, spin_margin=250e-6):
@@ -136,6 +136,21 @@ class HotLoop:
         remaining = deadline - mono()
         if remaining > 0:
             time.sleep(remaining)
+
+
+_STOP = {"requested": False}
+
+
+def stop_requested() -> bool:
+    """True once SIGINT or SIGTERM arrived: every spin loop of the suite ends at its next turn."""
+    return _STOP["requested"]
+
+
+def _request_stop(signum, frame):
+    # Only a flag: raising KeyboardInterrupt here could land inside rclpy's C++ message
+    # conversion (pybind11 turns it into a RuntimeError), and shutting the context down here
+    # would pull handles from under a callback that is half-way through publishing.
+    _STOP["requested"] = True
 
 
 def set_timer_slack(ns=1000):
@@ -170,7 +185,7 @@ class DeadlineLoop:
         start = mono() + self.period
         k = 0
         last = None
-        while ctx.ok() and self.running and not self.node.loop_should_stop():
+        while ctx.ok() and self.running and not self.node.loop_should_stop() and not stop_requested():
             deadline = start + k * self.period
             self.hot.take_until(deadline)
             now = mono()
@@ -290,10 +305,7 @@ class SuiteNode(Node):
         return False
 
     def spin(self):
-        if self.hot_subscriptions:
-            HotLoop(self, self.hot_subscriptions).spin()
-        else:
-            rclpy.spin(self)
+        HotLoop(self, self.hot_subscriptions).spin()
 
     def shutdown_hook(self):
         """Called once before the node is destroyed (flush, final status)."""
@@ -313,11 +325,13 @@ def run_node(factory, args=None):
 
     A node that fails sets ``node.exit_code``; that is the process's exit status.
     """
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
-    # SIGTERM (the launcher's stop) behaves like Ctrl-C.
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    # SIGINT (Ctrl-C) and SIGTERM (the launcher's stop) end the spin loop at its next turn.
+    signal.signal(signal.SIGINT, _request_stop)
+    signal.signal(signal.SIGTERM, _request_stop)
     try:
         node = factory()
         node.spin()

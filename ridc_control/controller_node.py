@@ -118,7 +118,7 @@ class ControllerNode(SuiteNode):
             law = build_law(candidate)
         except ValueError as exc:
             raise ValueError(f"{exc} (the previous values stay in force)") from exc
-        old = self.law
+        old = self._pending or self.law  # a change still waiting for its step counts as in force
         if (law.estimator is not None and old.estimator is not None
                 and law.estimator.basis.size == old.estimator.basis.size
                 and not any(n.startswith("fuzzy.") for n in names)):

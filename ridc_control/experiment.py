@@ -201,7 +201,10 @@ class _Monitor:
 
         from .base_node import RELIABLE_1K, TOPICS
         self.rclpy = rclpy
-        rclpy.init(args=["--ros-args", "-r", "__node:=ridc_experiment"])
+        from rclpy.signals import SignalHandlerOptions
+        # the launcher's own SIGINT/SIGTERM handlers stop the run; rclpy's would shut the
+        # context down under the monitor's feet
+        rclpy.init(args=["--ros-args", "-r", "__node:=ridc_experiment"], signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("ridc_experiment")
         self.status = None
         self.status_fields = None

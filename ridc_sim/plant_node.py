@@ -32,7 +32,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from ridc_control.base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
-                                    ns_to_stamp, run_node)
+                                    ns_to_stamp, run_node, stop_requested)
 from ridc_control.scenario import build_plant, initial_state, load_scenario
 
 STATUS_FIELDS = ("stamp", "step", "dropped_commands", "done", "paused")
@@ -281,7 +281,7 @@ class PlantNode(SuiteNode):
     def spin(self):
         hot = HotLoop(self, self.hot_subscriptions)
         ctx = self.context
-        while ctx.ok():
+        while ctx.ok() and not stop_requested():
             if self.mode == "realtime" and self.started and not self.done:
                 DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=hot).spin()
             else:
