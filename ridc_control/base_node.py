@@ -169,9 +169,11 @@ class DeadlineLoop:
     the next deadline; the loop then skips the deadlines already passed).
     """
 
-    def __init__(self, node, subscriptions, period, on_tick, slow_period=0.01, hot=None):
+    def __init__(self, node, subscriptions, period, on_tick, slow_period=0.05, hot=None):
         self.node = node
+        # parameters and services every 50 ms: each pass over them costs ~250 us here
         self.hot = hot or HotLoop(node, subscriptions, slow_period=slow_period)
+        self.hot.slow_period = slow_period
         self.period = float(period)
         self.on_tick = on_tick
         self.overruns = 0

@@ -224,7 +224,9 @@ class ControllerNode(SuiteNode):
                 vals += list(out.e) + list(out.ed) + list(out.phi_h) + list(out.phi_f) + [out.rho, out.theta_norm]
             else:
                 vals += [math.nan] * (4 * n) + [math.nan, math.nan]
-            vals += list(tau) + [(t1 - t0) * 1e6, self.period_us, (t1 - t_recv) * 1e6, float(self.overruns)]
+            # no latency for a refused step: its input was stale or bad, not late
+            latency = (t1 - t_recv) * 1e6 if out is not None else math.nan
+            vals += list(tau) + [(t1 - t0) * 1e6, self.period_us, latency, float(self.overruns)]
             self._int.data = array.array("d", vals)
             self.pub_int.publish(self._int)
 

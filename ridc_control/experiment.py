@@ -583,7 +583,7 @@ def _loop_stats(monitor) -> dict:
     data = np.array(monitor.internals)
     col = {name: data[:, i] for i, name in enumerate(f)}
     period = col["period_us"][col["period_us"] > 0]
-    latency = col["latency_us"]
+    latency = col["latency_us"][np.isfinite(col["latency_us"])]
     span = data.shape[0]
     t = col["stamp"]
     rate = (span - 1) / (t.max() - t.min()) if span > 1 and t.max() > t.min() else None
