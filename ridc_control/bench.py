@@ -144,16 +144,22 @@ def bench_lockstep(duration=10.0, round_trips=10000):
         env = _ros_env()
         env["RMW_FASTRTPS_PUBLICATION_MODE"] = mode
         results[mode] = _bare_round_trip(round_trips, env)["round_trips_per_s"]
-    summary = run_experiment(ExperimentConfig(law="ffc", duration=duration, quiet=True))
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        recorded = run_experiment(ExperimentConfig(law="ffc", duration=duration, quiet=True, record=True,
+                                                   bag=str(Path(tmp) / "bench")))["steps_per_s"]
+    collected = run_experiment(ExperimentConfig(law="ffc", duration=duration, quiet=True))["steps_per_s"]
     ceiling = max(results.values())
-    sps = summary["steps_per_s"]
-    print(f"\n## Lockstep throughput (ffc, {duration:g} s simulated, launcher collecting the samples)")
-    print("| measurement | per second |\n|---|---|")
+    print(f"\n## Lockstep throughput (ffc, {duration:g} s simulated)")
+    print("| measurement | per second | ratio to the best bare round trip |\n|---|---|---|")
     for mode, v in results.items():
-        print(f"| bare rclpy round trip, {mode.lower()} publishing | {v:.0f} |")
-    print(f"| node suite lockstep control steps | {sps:.0f} |")
-    print(f"\nratio to the best bare round trip: {sps / ceiling:.2f} (target >= 0.5)")
-    return {"bare_round_trips_per_s": results, "steps_per_s": sps, "ratio": sps / ceiling}
+        print(f"| bare rclpy round trip, {mode.lower()} publishing | {v:.0f} | {v / ceiling:.2f} |")
+    print(f"| node suite, recorded to a bag (ridc-experiment's default) | {recorded:.0f} | {recorded / ceiling:.2f} |")
+    print(f"| node suite, the launcher collecting the samples (--no-record) | {collected:.0f} | "
+          f"{collected / ceiling:.2f} |")
+    print("\ntarget: node suite >= 0.5 x the bare round trip")
+    return {"bare_round_trips_per_s": results, "steps_per_s_recorded": recorded, "steps_per_s_collected": collected,
+            "ratio_recorded": recorded / ceiling, "ratio_collected": collected / ceiling}
 
 
 def bench_realtime(seconds=60.0):

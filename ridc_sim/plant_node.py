@@ -261,10 +261,12 @@ class PlantNode(SuiteNode):
     def publish_step(self, republish=False):
         """Publish /clock and /joint_states of step k (lockstep) and wait for its command."""
         ns = self.k * self.dt_ns
+        # the state first: the controller waits for it; /clock only paces the trajectory node,
+        # which is one step ahead
+        self._publish_state(ns)
         if self.pub_clock is not None:
             ns_to_stamp(ns, self._clock_msg.clock)
             self.pub_clock.publish(self._clock_msg)
-        self._publish_state(ns)
         if not republish:
             self.waiting_since = time.monotonic()
             self._last_republish = self.waiting_since
