@@ -146,6 +146,9 @@ def format_table(summaries, scenario) -> str:
         lines.append("")
         for j in range(2):
             vals = {k: ok[k]["E_p_steady"][j] for k in ("ffc", "fbc", "idc")}
+            if min(vals.values()) > 1.0:
+                lines.append(f"- joint {j + 1}: no law tracks (steady E_p > 1 rad² for all): no ordering means anything.")
+                continue
             order = " < ".join(sorted(vals, key=vals.get))
             verdict = "holds" if order == "ffc < fbc < idc" else "does not hold"
             lines.append(f"- joint {j + 1}: measured steady E_p order {order}; the paper's ffc < fbc < idc {verdict}.")
