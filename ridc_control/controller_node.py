@@ -21,7 +21,6 @@ from __future__ import annotations
 import array
 import math
 import sys
-import threading
 import time
 
 import numpy as np
@@ -88,7 +87,6 @@ class ControllerNode(SuiteNode):
         self.law = build_law(p)
         self.n = self.law.n
         self._pending = None
-        self._lock = threading.Lock()
         self.pub_cmd = self.create_publisher(Float64MultiArray, TOPICS["commands"], RELIABLE_1K)
         self.pub_int = self.create_publisher(Float64MultiArray, TOPICS["internals"], RELIABLE_1K)
         subs = [self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K),
@@ -131,14 +129,11 @@ class ControllerNode(SuiteNode):
 
     def apply(self, law, names, candidate):
         self._cache_limits(candidate)
-        with self._lock:
-            self._pending = law
+        self._pending = law
         self.get_logger().info(f"accepted {', '.join(names)}: law {law.name} from the next control step")
 
     def on_reset_adaptation(self, request, response):
-        with self._lock:
-            target = self._pending or self.law
-            target.reset()
+        (self._pending or self.law).reset()
         response.success, response.message = True, "Theta^ set to zero"
         return response
 
@@ -196,10 +191,9 @@ class ControllerNode(SuiteNode):
     def control(self, st, sample, fault=None):
         t0 = time.monotonic()
         ns, q, qd, t_recv = st
-        with self._lock:
-            if self._pending is not None:
-                self.law, self._pending = self._pending, None
-            law = self.law
+        if self._pending is not None:  # an accepted change takes effect at this step
+            self.law, self._pending = self._pending, None
+        law = self.law
         fault = fault or self._state_fault(q, qd)
         if fault is None:
             out = law.step(q, qd, *sample)
