@@ -104,6 +104,33 @@ def _pair(a_ns, d_ns, mode):
     return ia, None, "interpolated"
 
 
+def pair_samples(a_ns, q, qd, eff, d_ns, q_des, qd_des, mode) -> dict:
+    """Pair actual samples (stamps ``a_ns``, sorted; ``q``, ``qd``, ``eff`` (N, n)) with desired
+    samples (``d_ns`` sorted; ``q_des``, ``qd_des``), as in :func:`_pair`.
+
+    Returns t (s: simulated time as stamped in lockstep, from the first paired sample with
+    wall-clock stamps), the paired arrays, ``tau`` = the effort of sample k+1 (the torque applied
+    after sample k) with its start times ``t_tau``, and ``ia``, ``id``, ``pairing``.
+    Raises ValueError when nothing pairs.
+    """
+    ia, id_, how = _pair(a_ns, d_ns, mode)
+    if len(ia) == 0:
+        raise ValueError("no /joint_states stamp pairs with a /desired_state stamp")
+    n = q.shape[1]
+    if id_ is not None:
+        qdes, qddes = q_des[id_], qd_des[id_]
+    else:
+        x = a_ns[ia].astype(float)
+        dx = d_ns.astype(float)
+        qdes = np.column_stack([np.interp(x, dx, q_des[:, j]) for j in range(n)])
+        qddes = np.column_stack([np.interp(x, dx, qd_des[:, j]) for j in range(n)])
+    first = int(a_ns[ia[0]])
+    t0 = 0 if first < 100_000_000 * 1_000_000_000 and mode != "realtime" else first
+    t = (a_ns[ia] - t0) * 1e-9
+    return {"t": t, "q": q[ia], "qd": qd[ia], "q_des": qdes, "qd_des": qddes, "tau": eff[ia][1:],
+            "t_tau": t[:-1], "ia": ia, "id": id_, "pairing": how}
+
+
 def load_run(path, name=None) -> Run:
     """Read a bag and pair its desired and actual samples (AnalysisError / BagError)."""
     bag = load_bag(path, topics=list(TOPICS.values()))   # problems are issued as BagWarning
@@ -124,24 +151,13 @@ def load_run(path, name=None) -> Run:
     q, qd, eff = pos[ao], _col(js, "velocity", bag.path, n)[ao], _col(js, "effort", bag.path, n)[ao]
     q_des_all = _col(des, "positions", bag.path, n)[do]
     qd_des_all = _col(des, "velocities", bag.path, n)[do]
-    ia, id_, how = _pair(a_ns, d_ns, meta.get("mode", ""))
-    if len(ia) == 0:
-        raise AnalysisError(f"bag {bag.path}: no /joint_states stamp pairs with a /desired_state stamp")
-    if id_ is not None:
-        q_des, qd_des = q_des_all[id_], qd_des_all[id_]
-    else:
-        x = a_ns[ia].astype(float)
-        dx = d_ns.astype(float)
-        q_des = np.column_stack([np.interp(x, dx, q_des_all[:, j]) for j in range(n)])
-        qd_des = np.column_stack([np.interp(x, dx, qd_des_all[:, j]) for j in range(n)])
-    # t: simulated time as stamped (lockstep); from the first paired sample with wall-clock
-    # stamps (realtime), as ridc-experiment does
-    first = int(a_ns[ia[0]])
-    t0 = 0 if first < 100_000_000 * 1_000_000_000 and meta.get("mode") != "realtime" else first
-    t = (a_ns[ia] - t0) * 1e-9
-    tau = eff[ia][1:]           # the effort of sample k+1 is the torque applied after sample k
-    t_tau = t[:-1]
-    run = Run(name, Path(bag.path), t, q[ia], qd[ia], q_des, qd_des, tau, t_tau, dict(meta), how,
+    try:
+        p = pair_samples(a_ns, q, qd, eff, d_ns, q_des_all, qd_des_all, meta.get("mode", ""))
+    except ValueError as exc:
+        raise AnalysisError(f"bag {bag.path}: {exc}") from None
+    ia, id_, how = p["ia"], p["id"], p["pairing"]
+    t, q_des, qd_des, tau, t_tau = p["t"], p["q_des"], p["qd_des"], p["tau"], p["t_tau"]
+    run = Run(name, Path(bag.path), t, p["q"], p["qd"], q_des, qd_des, tau, t_tau, dict(meta), how,
               {"joint_states": int(len(a_ns) - len(ia)),
                "desired_state": int(len(d_ns) - (len(ia) if id_ is not None else 0))})
     run.extra["messages"] = {t_: bag[t_].count for t_ in bag}
@@ -156,24 +172,26 @@ def load_run(path, name=None) -> Run:
                 v = v[np.isfinite(v)]
                 run.extra[out] = int(v.max()) if len(v) else None
     if TOPICS["internals"] in bag and bag[TOPICS["internals"]].count:
-        run.extra["loop"] = _loop_stats(bag[TOPICS["internals"]])
+        topic = bag[TOPICS["internals"]]
+        run.extra["loop"] = loop_stats(topic, topic.count)
     return run
 
 
-def _loop_stats(topic) -> dict:
-    """Controller loop statistics from /controller/internals, in ``ridc-experiment``'s terms
-    (period percentiles over the samples with a period, i.e. > 0) plus compute time."""
+def loop_stats(columns: dict, count: int) -> dict:
+    """Controller loop statistics from /controller/internals columns (``{field: (N,) array}``,
+    fields that are absent or not numeric are skipped): period percentiles over the samples with
+    a period (> 0), compute time, latency (finite values), the last overrun count, the rate."""
     def col(key):
-        if key not in topic or topic[key].dtype == object:
+        v = columns.get(key)
+        if v is None or np.asarray(v).dtype == object:
             return None
-        v = np.asarray(topic[key], dtype=float)
-        return v
+        return np.asarray(v, dtype=float)
 
     stamp = col("stamp")
-    order = np.argsort(stamp, kind="stable") if stamp is not None else np.arange(topic.count)
-    out = {"samples": topic.count, "control_steps": topic.count}
-    if stamp is not None and topic.count > 1 and np.ptp(stamp) > 0:
-        out["rate_achieved_hz"] = float((topic.count - 1) / np.ptp(stamp))
+    order = np.argsort(stamp, kind="stable") if stamp is not None else np.arange(count)
+    out = {"samples": count, "control_steps": count}
+    if stamp is not None and count > 1 and np.ptp(stamp) > 0:
+        out["rate_achieved_hz"] = float((count - 1) / np.ptp(stamp))
     for key, positive in (("period_us", True), ("compute_us", False), ("latency_us", False)):
         v = col(key)
         if v is None:
@@ -186,6 +204,21 @@ def _loop_stats(topic) -> dict:
     if v is not None and len(v):
         last = v[order][np.isfinite(v[order])]
         out["overruns"] = int(last[-1]) if len(last) else 0
+    return out
+
+
+def loop_fields(loop: dict) -> dict:
+    """The flat fields of ``ridc-experiment --json`` (period_p50_us, ...) from :func:`loop_stats`."""
+    out = {}
+    for name in ("period", "latency"):
+        stats = loop.get(f"{name}_us")
+        if stats:
+            out[f"{name}_p50_us"], out[f"{name}_p99_us"] = stats["p50"], stats["p99"]
+            if name == "period":
+                out["period_max_us"] = stats["max"]
+    for key in ("overruns", "rate_achieved_hz", "control_steps"):
+        if key in loop:
+            out[key] = loop[key]
     return out
 
 
@@ -222,16 +255,7 @@ def analyze_run(run: Run, window=None) -> dict:
     for key in ("dropped_commands", "plant_steps", "loop", "messages", "bag_complete", "bag_problems"):
         if key in run.extra:
             out[key] = run.extra[key]
-    loop = run.extra.get("loop") or {}
-    for name in ("period", "latency"):   # the flat fields of ridc-experiment --json
-        stats = loop.get(f"{name}_us")
-        if stats:
-            out[f"{name}_p50_us"], out[f"{name}_p99_us"] = stats["p50"], stats["p99"]
-            if name == "period":
-                out["period_max_us"] = stats["max"]
-    for key in ("overruns", "rate_achieved_hz", "control_steps"):
-        if key in loop:
-            out[key] = loop[key]
+    out.update(loop_fields(run.extra.get("loop") or {}))
     out.setdefault("dropped_commands", None)
     out["metadata"] = dict(meta)
     return out

@@ -17,7 +17,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ParamSpec", "SuiteNode", "NodeFailure", "HotLoop", "DeadlineLoop", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
+__all__ = ["ParamSpec", "mode_spec", "float_list", "SuiteNode", "NodeFailure", "HotLoop", "DeadlineLoop", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
 
 # Reliable and deep enough that a recorder or a slow reader loses nothing of a 1 kHz stream.
 RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -204,6 +204,17 @@ class DeadlineLoop:
             if end - self.hot._last_slow > self.hot.slow_period:
                 self.hot._last_slow = end
                 self.hot.executor.spin_once(timeout_sec=0)
+
+
+def mode_spec(what: str) -> ParamSpec:
+    """The read-only ``mode`` parameter every suite node has; ``what`` says what lockstep means for it."""
+    return ParamSpec("mode", "lockstep", f"lockstep ({what}) or realtime (wall clock, fixed rate)",
+                     read_only=True, choices=("lockstep", "realtime"))
+
+
+def float_list(values) -> list:
+    """A parameter default as a list of floats (YAML may give ints; the parameters are doubles)."""
+    return [float(x) for x in values]
 
 
 def _plain(value):

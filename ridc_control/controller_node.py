@@ -24,13 +24,12 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, SuiteNode, run_node, stamp_ns
+from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, run_node, stamp_ns
 from .laws import LAWS
 from .scenario import build_law, load_scenario
 
@@ -47,11 +46,10 @@ def controller_specs(d):
     f = float
 
     def arr(key):
-        return [f(x) for x in d[key]]
+        return float_list(d[key])
     return [
         ParamSpec("law", d.get("law", "ffc"), "control law", choices=LAWS),
-        ParamSpec("mode", "lockstep", "lockstep (one step per state sample) or realtime (own fixed-rate loop)",
-                  read_only=True, choices=("lockstep", "realtime")),
+        mode_spec("one step per state sample"),
         ParamSpec("dt", f(d.get("dt", 1e-3)), "control period [s]", read_only=True, low=1e-5, high=1.0),
         ParamSpec("nominal.m1", f(d["nominal.m1"]), "nominal mass of link 1 [kg]", low=1e-6, high=1e3),
         ParamSpec("nominal.m2", f(d["nominal.m2"]), "nominal mass of link 2 [kg]", low=1e-6, high=1e3),

@@ -308,10 +308,6 @@ class _Monitor:
         self.rclpy.try_shutdown()
 
 
-def _percentile(values, q):
-    return float(np.percentile(values, q)) if len(values) else None
-
-
 def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     """Run one experiment; returns the summary (and ``"arrays"`` of the collected samples).
 
@@ -547,50 +543,32 @@ def _apply_sets(monitor, due, quiet):
 
 
 def _metrics_from_samples(monitor, trajectory, summary) -> dict:
+    """The metrics of the samples the launcher collected, paired as ``ridc-analyze`` pairs a bag's."""
+    from .analyze import pair_samples
     if not monitor.states:
         raise ExperimentError("no /joint_states samples were received")
-    des = {ns: (q, v) for ns, q, v in monitor.desired}
     states = sorted({s[0]: s for s in monitor.states}.values())
-    if summary["mode"] == "lockstep":  # the same stamps: exact pairs
-        paired = [(s, des[s[0]]) for s in states if s[0] in des]
-    else:  # independent clocks: the desired stream interpolated at the state stamps
-        dk = np.array(sorted(des))
-        dq = np.array([des[k][0] for k in dk])
-        dv = np.array([des[k][1] for k in dk])
-        states = [s for s in states if dk.size and dk[0] <= s[0] <= dk[-1]]
-        ts = np.array([s[0] for s in states], dtype=float)
-        iq = np.column_stack([np.interp(ts, dk, dq[:, j]) for j in range(dq.shape[1])]) if states else []
-        iv = np.column_stack([np.interp(ts, dk, dv[:, j]) for j in range(dv.shape[1])]) if states else []
-        paired = [(s, (iq[i], iv[i])) for i, s in enumerate(states)]
-    if not paired:
-        raise ExperimentError("no /joint_states sample could be paired with a /desired_state sample")
-    t = np.array([s[0] for s, _ in paired]) * 1e-9
-    t = t - t[0] if summary["mode"] == "realtime" else t
-    q = np.array([s[1] for s, _ in paired])
-    qd = np.array([s[2] for s, _ in paired])
-    q_des = np.array([d[0] for _, d in paired])
-    qd_des = np.array([d[1] for _, d in paired])
-    tau = np.array([s[3] for s, _ in paired[1:]])  # effort of sample k+1 is the torque after sample k
-    steady = trajectory.period or 0.0
-    out = run_metrics(t, q, qd, q_des, qd_des, tau, steady)
-    out["samples"] = len(paired)
-    out["arrays"] = {"t": t, "q": q, "qd": qd, "q_des": q_des, "qd_des": qd_des, "tau": tau}
+    desired = sorted({d[0]: d for d in monitor.desired}.values())
+    if not desired:
+        raise ExperimentError("no /desired_state samples were received")
+    try:
+        p = pair_samples(np.array([s[0] for s in states]), np.array([s[1] for s in states]),
+                         np.array([s[2] for s in states]), np.array([s[3] for s in states]),
+                         np.array([d[0] for d in desired]), np.array([d[1] for d in desired]),
+                         np.array([d[2] for d in desired]), summary["mode"])
+    except ValueError as exc:
+        raise ExperimentError(str(exc)) from None
+    out = run_metrics(p["t"], p["q"], p["qd"], p["q_des"], p["qd_des"], p["tau"], trajectory.period or 0.0)
+    out["samples"] = len(p["t"])
+    out["arrays"] = {k: p[k] for k in ("t", "q", "qd", "q_des", "qd_des", "tau")}
     return out
 
 
 def _loop_stats(monitor) -> dict:
-    f = monitor.internals_fields
+    from .analyze import loop_fields, loop_stats
     data = np.array(monitor.internals)
-    col = {name: data[:, i] for i, name in enumerate(f)}
-    period = col["period_us"][col["period_us"] > 0]
-    latency = col["latency_us"][np.isfinite(col["latency_us"])]
-    span = data.shape[0]
-    t = col["stamp"]
-    rate = (span - 1) / (t.max() - t.min()) if span > 1 and t.max() > t.min() else None
-    return {"rate_achieved_hz": rate, "period_p50_us": _percentile(period, 50), "period_p99_us": _percentile(period, 99),
-            "period_max_us": float(period.max()) if period.size else None,
-            "overruns": int(col["overruns"][-1]), "latency_p50_us": _percentile(latency, 50),
-            "latency_p99_us": _percentile(latency, 99), "control_steps": int(span)}
+    return loop_fields(loop_stats({name: data[:, i] for i, name in enumerate(monitor.internals_fields)},
+                                  data.shape[0]))
 
 
 def build_parser():

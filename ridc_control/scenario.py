@@ -39,14 +39,17 @@ class ScenarioError(ValueError):
 def config_dir() -> Path:
     """The directory of the shipped parameter files.
 
-    Looked up in order: ``$RIDC_CONFIG_DIR``, the package share directory in the ament index
-    (a colcon install), ``<sys.prefix>/share/ridc_control/config`` (a pip install), and the
-    source tree.
+    Looked up in order: ``$RIDC_CONFIG_DIR``, the source tree when running from a checkout,
+    the package share directory in the ament index (a colcon install), and
+    ``<sys.prefix>/share/ridc_control/config`` (a pip install).
     """
     env = os.environ.get("RIDC_CONFIG_DIR")
     if env:
         return Path(env)
+    source = Path(__file__).resolve().parents[1]
     candidates = []
+    if (source / "setup.py").exists():  # a checkout: its files, so that edits need no reinstall
+        candidates.append(source / "config")
     if os.environ.get("AMENT_PREFIX_PATH"):
         try:
             from ament_index_python.packages import get_package_share_directory
@@ -54,11 +57,6 @@ def config_dir() -> Path:
         except Exception:  # not in the index: fall through to the other places
             pass
     candidates.append(Path(sys.prefix) / "share" / "ridc_control" / "config")
-    candidates.append(Path(__file__).resolve().parents[1] / "config")
-    source = Path(__file__).resolve().parents[1] / "config"
-    # Prefer the source tree when running from a checkout (edits take effect without reinstall).
-    if (source / "study.yaml").exists() and (Path(__file__).resolve().parents[1] / "setup.py").exists():
-        return source
     for c in candidates:
         if (c / "study.yaml").exists():
             return c

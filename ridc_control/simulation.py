@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ridc_sim.plant import Plant, PlantDivergedError
+from ridc_sim.plant import Plant
 
 from .laws import ControlLaw
 from .metrics import run_metrics

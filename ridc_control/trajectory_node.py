@@ -14,7 +14,7 @@ import time
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, SuiteNode, ns_to_stamp, run_node, stamp_ns
+from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, ns_to_stamp, run_node, stamp_ns
 from .scenario import build_trajectory, load_scenario
 from .trajectories import TRAJECTORIES
 
@@ -23,11 +23,10 @@ def trajectory_specs(d):
     f = float
 
     def arr(key):
-        return [f(x) for x in d[key]]
+        return float_list(d[key])
     return [
         ParamSpec("trajectory", d.get("trajectory", "sine"), "desired trajectory", choices=TRAJECTORIES),
-        ParamSpec("mode", "lockstep", "lockstep (one sample per /clock tick) or realtime (timer)",
-                  read_only=True, choices=("lockstep", "realtime")),
+        mode_spec("one sample per /clock tick"),
         ParamSpec("dt", f(d.get("dt", 1e-3)), "sample period [s]: the plant's step in lockstep, the publishing "
                   "period in realtime", read_only=True, low=1e-5, high=1.0),
         ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0; 0 = node start", low=0.0, high=1e10),

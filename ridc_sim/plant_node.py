@@ -25,14 +25,13 @@ import sys
 import time
 
 import numpy as np
-import rclpy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from ridc_control.base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
-                                    ns_to_stamp, run_node, stop_requested)
+                                    float_list, mode_spec, ns_to_stamp, run_node, stop_requested)
 from ridc_control.scenario import build_plant, initial_state, load_scenario
 
 STATUS_FIELDS = ("stamp", "step", "dropped_commands", "done", "paused")
@@ -43,23 +42,22 @@ def plant_specs(defaults: dict):
     f = float
     return [
         ParamSpec("scenario", d.get("scenario", "study"), "scenario the defaults came from (informational)", read_only=True),
-        ParamSpec("mode", "lockstep", "lockstep (simulated time, deterministic) or realtime (wall clock)",
-                  read_only=True, choices=("lockstep", "realtime")),
+        mode_spec("simulated time, one period per command, deterministic"),
         ParamSpec("arm.m1", f(d["arm.m1"]), "true mass of link 1 [kg]", low=1e-6, high=1e3),
         ParamSpec("arm.m2", f(d["arm.m2"]), "true mass of link 2 [kg]", low=1e-6, high=1e3),
         ParamSpec("arm.r1", f(d["arm.r1"]), "true length of link 1 [m]", low=1e-6, high=100.0),
         ParamSpec("arm.r2", f(d["arm.r2"]), "true length of link 2 [m]", low=1e-6, high=100.0),
         ParamSpec("arm.g", f(d["arm.g"]), "gravity [m/s^2]", low=0.0, high=100.0),
-        ParamSpec("friction.coulomb", [f(x) for x in d["friction.coulomb"]], "Coulomb friction per joint [N m]", low=0.0, high=1e4),
-        ParamSpec("friction.viscous", [f(x) for x in d["friction.viscous"]], "viscous friction per joint [N m s/rad]", low=0.0, high=1e4),
+        ParamSpec("friction.coulomb", float_list(d["friction.coulomb"]), "Coulomb friction per joint [N m]", low=0.0, high=1e4),
+        ParamSpec("friction.viscous", float_list(d["friction.viscous"]), "viscous friction per joint [N m s/rad]", low=0.0, high=1e4),
         ParamSpec("friction.sign", d.get("friction.sign", "tanh"), "sign model of rk4/euler: tanh or sign", choices=("tanh", "sign")),
         ParamSpec("friction.v_scale", f(d.get("friction.v_scale", 1e-3)), "tanh velocity scale v_s [rad/s]", low=1e-9, high=10.0),
-        ParamSpec("disturbance.amplitude", [f(x) for x in d["disturbance.amplitude"]],
+        ParamSpec("disturbance.amplitude", float_list(d["disturbance.amplitude"]),
                   "payload disturbance amplitudes: delta = [a1 sin t, a2 cos t] [N m]", low=-1e4, high=1e4),
-        ParamSpec("torque_limit", [f(x) for x in d.get("torque_limit", [0.0, 0.0])],
+        ParamSpec("torque_limit", float_list(d.get("torque_limit", [0.0, 0.0])),
                   "actuator limit per joint [N m]; 0 = none", low=0.0, high=1e6),
-        ParamSpec("initial.q", [f(x) for x in d["initial.q"]], "initial joint positions [rad]", low=-1e3, high=1e3),
-        ParamSpec("initial.qd", [f(x) for x in d.get("initial.qd", [0.0, 0.0])], "initial joint velocities [rad/s]", low=-1e3, high=1e3),
+        ParamSpec("initial.q", float_list(d["initial.q"]), "initial joint positions [rad]", low=-1e3, high=1e3),
+        ParamSpec("initial.qd", float_list(d.get("initial.qd", [0.0, 0.0])), "initial joint velocities [rad/s]", low=-1e3, high=1e3),
         ParamSpec("integrator", d.get("integrator", "rk4"), "rk4, euler or moreau (implicit stick-slip friction)",
                   choices=("rk4", "euler", "moreau")),
         ParamSpec("substeps", int(d.get("substeps", 10)), "integrator substeps per control period", low=1, high=100000),
