@@ -2,18 +2,19 @@
 <prefix>/lib/ridc_control/ (setup.cfg), where `ros2 run ridc_control <name>` finds them."""
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = "ridc_control"
 
 setup(
     name=package_name,
     version="0.1.0",
-    packages=["ridc_control", "ridc_sim"],
+    packages=find_packages(include=["ridc_control", "ridc_control.*", "ridc_sim", "ridc_sim.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -25,15 +26,15 @@ setup(
     entry_points={
         "console_scripts": [
             # ROS nodes (ros2 run ridc_control <node>)
-            "plant_node = ridc_sim.plant_node:main",
-            "controller_node = ridc_control.controller_node:main",
-            "trajectory_node = ridc_control.trajectory_node:main",
-            "recorder_node = ridc_control.recorder_node:main",
+            "plant_node = ridc_control.nodes.plant_node:main",
+            "controller_node = ridc_control.nodes.controller_node:main",
+            "trajectory_node = ridc_control.nodes.trajectory_node:main",
+            "recorder_node = ridc_control.nodes.recorder_node:main",
             # tools
-            "ridc-sim = ridc_control.cli_sim:main",
-            "ridc-experiment = ridc_control.experiment:main",
-            "ridc-analyze = ridc_control.analyze:main",
-            "ridc-bench = ridc_control.bench:main",
+            "ridc-sim = ridc_control.tools.sim:main",
+            "ridc-experiment = ridc_control.tools.experiment:main",
+            "ridc-analyze = ridc_control.tools.analyze:main",
+            "ridc-bench = ridc_control.tools.bench:main",
         ],
     },
 )

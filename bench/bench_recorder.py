@@ -164,7 +164,7 @@ def main(argv=None):
             print(f"      {r['name']}: lost per topic {r['lost']}; recorder: {r['recorder_summary']}")
 
     print("[3/3] ridc-analyze on the burst bag (20 s of 1 kHz samples) ...", flush=True)
-    from ridc_control.analyze import analyze
+    from ridc_control.tools.analyze import analyze
     times = []
     for _ in range(3):
         t0 = time.perf_counter()

@@ -6,7 +6,7 @@
     .venv/bin/python bench/design_sweep.py --section torque --section riccati
     .venv/bin/python bench/design_sweep.py --json sweep.json
 
-Each point runs the closed loop offline through ``ridc_control.cli_sim.run_one`` (the same path as
+Each point runs the closed loop offline through ``ridc_control.tools.sim.run_one`` (the same path as
 ``ridc-sim``), one simulation at a time, with parameter overrides only: the laws and the plant are
 never changed. Printed per run and law:
 
@@ -37,7 +37,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from ridc_control.cli_sim import run_one  # noqa: E402
+from ridc_control.tools.sim import run_one  # noqa: E402
 from ridc_control.hinf import InfeasibleDesignError, design_hinf  # noqa: E402
 from ridc_control.scenario import ScenarioError  # noqa: E402
 

@@ -1,7 +1,14 @@
 """ridc_control: robust adaptive inverse dynamics control of robot manipulators (ROS 2 Jazzy).
 
-ROS-free core (imports numpy and scipy only): :mod:`.fuzzy`, :mod:`.hinf`, :mod:`.laws`,
-:mod:`.trajectories`, :mod:`.metrics`, :mod:`.scenario`, :mod:`.simulation`, :mod:`.bag`,
-:mod:`.analyze`. Nodes and tools: :mod:`.controller_node`, :mod:`.trajectory_node`,
-:mod:`.recorder_node`, :mod:`.experiment`, :mod:`.base_node`. The simulated arm is in ``ridc_sim``.
+The folder tells what a module may import:
+
+- ``ridc_control/*.py`` and ``ridc_control/bag/``: the ROS-free core (numpy, scipy, yaml, mcap):
+  :mod:`.fuzzy`, :mod:`.hinf`, :mod:`.laws`, :mod:`.trajectories`, :mod:`.metrics`,
+  :mod:`.scenario`, :mod:`.simulation`, and the MCAP bag library :mod:`.bag`.
+- ``ridc_control/nodes/``: the ROS 2 nodes and what only they share (rclpy allowed).
+- ``ridc_control/tools/``: the command-line tools (ridc-sim, ridc-experiment, ridc-analyze,
+  ridc-bench); rclpy allowed, imported only where a tool talks to ROS.
+
+The simulated arm (true dynamics, friction, plant integrators) is the ROS-free ``ridc_sim``.
+A test checks these rules by folder.
 """

@@ -1,6 +1,6 @@
 """ridc_sim: the simulated manipulator (true dynamics, friction, disturbance, actuator limits).
 
-The modules here import only numpy; the ROS node lives in :mod:`ridc_sim.plant_node`.
+The modules here import only numpy; the ROS node lives in :mod:`ridc_control.nodes.plant_node`.
 """
 from .arm import ArmModel, ModelParameterError, TwoLinkArm, TwoLinkParams
 from .friction import Friction, PayloadDisturbance, coulomb_step

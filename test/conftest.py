@@ -9,14 +9,24 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 _domains = itertools.count()
+_given = set()  # handed out by this test run (some are not yet in a process's environment)
 
 
 def private_ros_env(domain_id=None) -> dict:
     """os.environ plus a test-private ROS_DOMAIN_ID and localhost-only discovery."""
     env = dict(os.environ)
     if domain_id is None:
-        # 1..100 are valid on every machine; spread by pid so parallel runs do not collide.
-        domain_id = 1 + (os.getpid() * 7 + next(_domains) * 13) % 100
+        # 1..100 are valid on every machine; one that no process here uses now, so that parallel
+        # test runs and suites on this machine do not see each other.
+        from ridc_control.tools.experiment import domains_in_use
+        used = domains_in_use() | _given
+        for _ in range(100):
+            domain_id = 1 + (os.getpid() * 7 + next(_domains) * 13) % 100
+            if domain_id not in used:
+                break
+        _given.add(domain_id)
+        if len(_given) > 40:  # old ones are either in a live process's environment or free again
+            _given.clear()
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)

@@ -287,7 +287,7 @@ class RosClient:
         self._subs = {}
 
     def subscribe(self, topic, msg_type, qos=None):
-        from ridc_control.base_node import RELIABLE_1K
+        from ridc_control.nodes.base_node import RELIABLE_1K
         log = self.logs.setdefault(topic, [])
 
         def cb(msg):
@@ -303,7 +303,7 @@ class RosClient:
         return [dict(zip(f, m.data)) for m in self.logs.get(topic, [])] if f else []
 
     def publisher(self, topic, msg_type, qos=None):
-        from ridc_control.base_node import RELIABLE_1K
+        from ridc_control.nodes.base_node import RELIABLE_1K
         return self.node.create_publisher(msg_type, topic, qos or RELIABLE_1K)
 
     def spin_for(self, seconds):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ridc_control.analyze import analyze, format_table, main, parse_window
+from ridc_control.tools.analyze import analyze, format_table, main, parse_window
 from ridc_control.metrics import PAPER_TABLE1, run_metrics
 
 import bag_helpers as bh

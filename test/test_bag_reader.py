@@ -210,7 +210,7 @@ def test_random_damage_never_escapes_as_a_raw_exception(tmp_path):
 def test_bag_and_analysis_modules_do_not_import_ros():
     import subprocess
     import sys
-    code = ("import sys, ridc_control.bag, ridc_control.analyze\n"
+    code = ("import sys, ridc_control.bag, ridc_control.tools.analyze\n"
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rcl_interfaces', 'sensor_msgs')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

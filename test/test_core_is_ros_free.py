@@ -1,4 +1,6 @@
-"""The numerical core imports and runs without ROS: no module of it pulls in rclpy."""
+"""The folder tells whether a module may import rclpy: only ``ridc_control/nodes/`` and
+``ridc_control/tools/`` may; the core (``ridc_control/*.py``, ``ridc_control/bag/``) and the
+simulated arm (``ridc_sim/``) import and run without ROS."""
 import ast
 import importlib.util
 import subprocess
@@ -8,9 +10,34 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE = ["ridc_sim.arm", "ridc_sim.friction", "ridc_sim.plant",
-        "ridc_control.fuzzy", "ridc_control.hinf", "ridc_control.laws", "ridc_control.trajectories",
-        "ridc_control.metrics", "ridc_control.scenario", "ridc_control.simulation"]
+ROS_FOLDERS = (ROOT / "ridc_control" / "nodes", ROOT / "ridc_control" / "tools")
+ROS_ROOTS = ("rclpy", "rosidl_runtime_py", "rcl_interfaces", "rosgraph_msgs", "sensor_msgs",
+             "std_msgs", "std_srvs", "trajectory_msgs", "builtin_interfaces", "launch", "launch_ros")
+
+
+def core_files():
+    """Every Python file outside the folders that may talk to ROS."""
+    files = []
+    for top in ("ridc_control", "ridc_sim"):
+        for path in sorted((ROOT / top).rglob("*.py")):
+            if not any(folder in path.parents for folder in ROS_FOLDERS):
+                files.append(path)
+    return files
+
+
+def module_name(path):
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def test_the_folder_rule_covers_the_core():
+    """The rule below could pass vacuously if the folders moved: the core must be found."""
+    names = {module_name(p) for p in core_files()}
+    for must in ("ridc_control.laws", "ridc_control.fuzzy", "ridc_control.hinf", "ridc_control.bag.reader",
+                 "ridc_sim.plant", "ridc_sim.arm"):
+        assert must in names, names
+    assert not any(n.startswith(("ridc_control.nodes", "ridc_control.tools")) for n in names)
 
 
 def test_rclpy_is_installed_here():
@@ -24,35 +51,25 @@ def test_rclpy_is_installed_here():
     assert out.stdout.strip() == "True", out.stderr
 
 
-def test_core_imports_without_rclpy():
-    code = ("import sys\n"
-            f"mods = {CORE!r}\n"
-            "import importlib\n"
-            "for m in mods:\n"
+def test_core_imports_without_ros():
+    mods = [module_name(p) for p in core_files()]
+    code = ("import sys, importlib\n"
+            f"for m in {mods!r}:\n"
             "    importlib.import_module(m)\n"
-            "bad = sorted(k for k in sys.modules if k == 'rclpy' or k.startswith('rclpy.'))\n"
-            "ros = sorted(k for k in sys.modules if k.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'rcl_interfaces'))\n"
-            "print('OK' if not bad and not ros else 'ROS:' + ','.join(bad + ros))\n")
+            f"ros = sorted(k for k in sys.modules if k.split('.')[0] in {ROS_ROOTS!r})\n"
+            "print('OK' if not ros else 'ROS:' + ','.join(ros))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "OK", out.stdout
 
 
-def _module_file(name):
-    return ROOT / (name.replace(".", "/") + ".py")
-
-
-@pytest.mark.parametrize("name", CORE + ["ridc_sim", "ridc_control"])
-def test_core_sources_do_not_import_rclpy(name):
-    path = _module_file(name)
-    if not path.exists():
-        path = ROOT / name / "__init__.py"
-    assert path.exists(), path
-    text = path.read_text()
-    assert "import rclpy" not in text and "from rclpy" not in text
-    # also through the syntax tree (catches "import os, rclpy" and aliased or nested imports)
-    for node in ast.walk(ast.parse(text)):
+@pytest.mark.parametrize("path", core_files(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_core_sources_do_not_import_ros(path):
+    """Through the syntax tree, so "import os, rclpy", aliases and function-level imports count."""
+    for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
-            assert not any(a.name.split(".")[0] == "rclpy" for a in node.names), (path, node.lineno)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            assert node.module.split(".")[0] != "rclpy", (path, node.lineno)
+            bad = [a.name for a in node.names if a.name.split(".")[0] in ROS_ROOTS]
+            assert not bad, f"{path}:{node.lineno} imports {bad}; ROS belongs in nodes/ or tools/"
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            assert node.module.split(".")[0] not in ROS_ROOTS, \
+                f"{path}:{node.lineno} imports {node.module}; ROS belongs in nodes/ or tools/"

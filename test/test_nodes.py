@@ -65,7 +65,7 @@ def _no_leftovers(domain):
 
 def _experiment(node_env, tmp_path, name, **kwargs):
     """run_experiment on the test's domain; checks that every node exited 0 and none is left."""
-    from ridc_control.experiment import ExperimentConfig, run_experiment
+    from ridc_control.tools.experiment import ExperimentConfig, run_experiment
     domain = int(node_env["ROS_DOMAIN_ID"])
     cfg = ExperimentConfig(domain_id=domain, log_dir=str(tmp_path / name), quiet=True, **kwargs)
     try:
@@ -94,7 +94,7 @@ def _assert_same_arrays(a, b, what):
 # --- 1. lockstep node run == offline simulation --------------------------------------------------
 
 def test_lockstep_run_equals_offline_simulation(node_env, tmp_path):
-    from ridc_control.cli_sim import run_one
+    from ridc_control.tools.sim import run_one
     summary = _experiment(node_env, tmp_path, "ffc20", law="ffc", duration=20.0)
     _, offline = run_one("ffc", duration=20.0)
     a = summary["arrays"]
@@ -114,7 +114,7 @@ def test_lockstep_run_equals_offline_simulation(node_env, tmp_path):
 
 
 def test_lockstep_run_is_repeatable(node_env, tmp_path):
-    from ridc_control.cli_sim import run_one
+    from ridc_control.tools.sim import run_one
     first = _experiment(node_env, tmp_path, "fbc_a", law="fbc", duration=3.0)
     second = _experiment(node_env, tmp_path, "fbc_b", law="fbc", duration=3.0)
     assert first["samples"] == second["samples"] == 3001
@@ -354,8 +354,8 @@ class _Switched:
 
 
 def test_scheduled_law_change_is_deterministic_and_exact(node_env, tmp_path):
-    from ridc_control.cli_sim import run_one
-    from ridc_control.experiment import parse_schedule
+    from ridc_control.tools.sim import run_one
+    from ridc_control.tools.experiment import parse_schedule
     from ridc_control.scenario import build_law, build_plant, build_trajectory, initial_state, load_scenario
     from ridc_control.simulation import simulate
     sets = parse_schedule(["1.0:controller.law=ffc"])
@@ -578,7 +578,7 @@ def test_launcher_sigint_while_no_samples_arrive_exits_130(procs, tmp_path):
 
 def test_executables_resolve_and_start_like_ros2_run(procs, monkeypatch):
     from ament_index_python.packages import get_package_prefix
-    from ridc_control.experiment import resolve_executable
+    from ridc_control.tools.experiment import resolve_executable
     monkeypatch.setenv("AMENT_PREFIX_PATH", sys.prefix)
     prefix = Path(get_package_prefix("ridc_control"))
     assert prefix.resolve() == Path(sys.prefix).resolve(), f"ridc_control's prefix is {prefix}, not the venv"
@@ -604,7 +604,7 @@ def test_executables_resolve_and_start_like_ros2_run(procs, monkeypatch):
 # --- 8. realtime smoke test ----------------------------------------------------------------------
 
 def test_realtime_experiment_smoke(node_env, tmp_path):
-    from ridc_control.experiment import ExperimentConfig, run_experiment
+    from ridc_control.tools.experiment import ExperimentConfig, run_experiment
     domain = int(node_env["ROS_DOMAIN_ID"])
     meter = CpuMeter(domain)
     cfg = ExperimentConfig(law="ffc", mode="realtime", duration=3.0, domain_id=domain,

@@ -219,7 +219,7 @@ def test_realtime_sigterm_discovery_and_sigkill(tmp_path, recorders, ros_env):
 def test_bad_parameters_raise_clear_errors(ros_env, tmp_path):
     import rclpy
     from rclpy.parameter import Parameter
-    from ridc_control.recorder_node import Recorder as RecorderNode, RecorderError
+    from ridc_control.nodes.recorder_node import Recorder as RecorderNode, RecorderError
     rclpy.init()
     try:
         for name, value, message in [("metadata_json", "[1, 2]", "must be a JSON object"),

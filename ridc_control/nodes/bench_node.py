@@ -1,4 +1,4 @@
-"""Bare rclpy baselines for the benchmarks (``python -m ridc_control.bench_node ROLE ...``).
+"""Bare rclpy baselines for the benchmarks (``python -m ridc_control.nodes.bench_node ROLE ...``).
 
 * ``echo``: republishes every /bench/ping message on /bench/pong.
 * ``ping N``: publishes, waits for the echo, N times; prints ``{"round_trips_per_s": ..}``.

@@ -30,8 +30,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, run_node, stamp_ns
-from .laws import LAWS
-from .scenario import build_law, load_scenario
+from ..laws import LAWS
+from ..scenario import build_law, load_scenario
 
 
 def internals_fields(n):

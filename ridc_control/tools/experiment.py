@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .metrics import run_metrics
-from .scenario import ScenarioError, build_trajectory, load_scenario
+from ..metrics import run_metrics
+from ..scenario import ScenarioError, build_trajectory, load_scenario
 
 __all__ = ["ExperimentConfig", "ExperimentError", "run_experiment", "resolve_executable", "main",
            "parse_schedule", "ros_environment"]
@@ -85,11 +85,38 @@ def parse_schedule(items) -> list:
     return sorted(out, key=lambda s: s.time)
 
 
+def domains_in_use() -> set:
+    """ROS_DOMAIN_IDs in the environment of any readable process of this machine."""
+    used = set()
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/environ", "rb") as f:
+                    env = f.read()
+            except OSError:
+                continue
+            for item in env.split(b"\0"):
+                if item.startswith(b"ROS_DOMAIN_ID="):
+                    try:
+                        used.add(int(item[14:]))
+                    except ValueError:
+                        pass
+    return used
+
+
+def free_domain_id() -> int:
+    """A random ROS_DOMAIN_ID in 1..100 that no process here uses now (concurrent suites and tests
+    on one machine must not see each other); random among all when every one is taken."""
+    rng = random.SystemRandom()
+    free = sorted(set(range(1, 101)) - domains_in_use())
+    return rng.choice(free) if free else rng.randint(1, 100)
+
+
 def ros_environment(domain_id=None) -> dict:
     """os.environ plus a private domain, localhost-only discovery and this package's prefix."""
     env = dict(os.environ)
     if domain_id is None:
-        domain_id = random.SystemRandom().randint(1, 100)
+        domain_id = free_domain_id()
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
@@ -199,7 +226,7 @@ class _Monitor:
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import JointTrajectory
 
-        from .base_node import RELIABLE_1K, TOPICS
+        from ..nodes.base_node import RELIABLE_1K, TOPICS
         self.rclpy = rclpy
         from rclpy.signals import SignalHandlerOptions
         # the launcher's own SIGINT/SIGTERM handlers stop the run; rclpy's would shut the
@@ -211,7 +238,7 @@ class _Monitor:
         self.states, self.desired, self.internals = [], [], []
         self.internals_fields = None
         self.first_state_wall = self.last_state_wall = None
-        from .base_node import HotLoop
+        from ..nodes.base_node import HotLoop
         hot = [self.node.create_subscription(Float64MultiArray, TOPICS["plant_status"], self._on_status, 10)]
         if collect:
             hot.append(self.node.create_subscription(JointState, TOPICS["joint_states"], self._on_state, RELIABLE_1K))
@@ -593,7 +620,7 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
-        from .cli_sim import parse_overrides
+        from .sim import parse_overrides
         cfg = ExperimentConfig(law=args.law, scenario=args.scenario, mode=args.mode, duration=args.duration,
                                rate=args.rate, sets=parse_schedule(args.sets), overrides=parse_overrides(args.params),
                                record=not args.no_record, bag=args.bag, domain_id=args.domain_id,

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .bag import BagError, BagWarning, load_bag
-from .metrics import PAPER_TABLE1, run_metrics
+from ..bag import BagError, BagWarning, load_bag
+from ..metrics import PAPER_TABLE1, run_metrics
 
 __all__ = ["AnalysisError", "Run", "load_run", "analyze_run", "analyze", "format_report",
            "format_table", "plot_runs", "parse_window", "main", "TOPICS"]

@@ -48,7 +48,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.time import Time
 
-from .bag import BagWriteError, BagWriter, MsgDefError
+from ..bag import BagWriteError, BagWriter, MsgDefError
 
 __all__ = ["Recorder", "RecorderError", "DEFAULT_TOPICS", "KNOWN_TYPES", "parse_metadata_json", "main"]
 

@@ -15,8 +15,8 @@ from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, ns_to_stamp, run_node, stamp_ns
-from .scenario import build_trajectory, load_scenario
-from .trajectories import TRAJECTORIES
+from ..scenario import build_trajectory, load_scenario
+from ..trajectories import TRAJECTORIES
 
 
 def trajectory_specs(d):

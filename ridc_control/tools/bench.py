@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli_sim import run_one
-from .scenario import build_law, build_plant, build_trajectory, load_scenario
+from .sim import run_one
+from ..scenario import build_law, build_plant, build_trajectory, load_scenario
 
 CACHE = Path(os.environ.get("RIDC_BENCH_CACHE", Path.home() / ".cache" / "ridc_control"))
 
@@ -123,10 +123,10 @@ def _ros_env():
 
 
 def _bare_round_trip(n, env):
-    echo = subprocess.Popen([sys.executable, "-m", "ridc_control.bench_node", "echo"], env=env,
+    echo = subprocess.Popen([sys.executable, "-m", "ridc_control.nodes.bench_node", "echo"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        out = subprocess.run([sys.executable, "-m", "ridc_control.bench_node", "ping", str(n)], env=env,
+        out = subprocess.run([sys.executable, "-m", "ridc_control.nodes.bench_node", "ping", str(n)], env=env,
                              capture_output=True, text=True, timeout=300)
         return json.loads(out.stdout.strip().splitlines()[-1])
     finally:
@@ -165,7 +165,7 @@ def bench_lockstep(duration=10.0, round_trips=10000):
 def bench_realtime(seconds=60.0):
     from .experiment import ExperimentConfig, run_experiment
     env = _ros_env()
-    out = subprocess.run([sys.executable, "-m", "ridc_control.bench_node", "timer", str(seconds)], env=env,
+    out = subprocess.run([sys.executable, "-m", "ridc_control.nodes.bench_node", "timer", str(seconds)], env=env,
                          capture_output=True, text=True, timeout=seconds + 60)
     bare = json.loads(out.stdout.strip().splitlines()[-1])
     summary = run_experiment(ExperimentConfig(law="ffc", mode="realtime", duration=seconds, quiet=True))

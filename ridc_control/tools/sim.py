@@ -19,12 +19,12 @@ import yaml
 
 from ridc_sim.plant import INTEGRATORS, PlantDivergedError
 
-from .laws import LAWS
-from .metrics import PAPER_TABLE1
-from .scenario import (ScenarioError, build_law, build_plant, build_trajectory, initial_state,
+from ..laws import LAWS
+from ..metrics import PAPER_TABLE1
+from ..scenario import (ScenarioError, build_law, build_plant, build_trajectory, initial_state,
                        load_scenario)
-from .simulation import ControllerDivergedError, simulate
-from .trajectories import TRAJECTORIES
+from ..simulation import ControllerDivergedError, simulate
+from ..trajectories import TRAJECTORIES
 
 __all__ = ["run_one", "compare", "format_table", "main", "parse_overrides"]
 
