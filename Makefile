@@ -12,11 +12,14 @@ export AMENT_PREFIX_PATH := $(CURDIR)/$(VENV)
 .PHONY: all venv demo test bench clean
 all: test
 
-$(STAMP): requirements.txt setup.py setup.cfg package.xml tools/ament_layout.py $(wildcard config/*.yaml)
+$(STAMP): requirements.txt setup.py setup.cfg package.xml tools/ament_layout.py $(wildcard config/*.yaml) $(wildcard launch/*.py)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
 	$(PY) tools/ament_layout.py
+	@# the real ros2 CLI and launch (jazzy sources) for the tests that run them, where the kit is
+	@if [ -x ../shared/ros2-tools/install.sh ]; then bash ../shared/ros2-tools/install.sh $(VENV); \
+	 else echo "../shared/ros2-tools not found: the tests of ros2 run/launch/param will be skipped"; fi
 	touch $(STAMP)
 
 venv: $(STAMP)

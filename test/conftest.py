@@ -41,3 +41,13 @@ def ros_env(monkeypatch):
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
         monkeypatch.setenv(key, env[key])
     return env
+
+
+@pytest.fixture(scope="session")
+def ros_user(tmp_path_factory):
+    """A ROS user's machine: a Python without the editable install or the source tree, and a
+    colcon build of a copy of this repository (test/ros_user.py)."""
+    from ros_user import RosUser
+    user = RosUser(tmp_path_factory.mktemp("ros-user"))
+    user.build()
+    return user

@@ -409,6 +409,10 @@ def test_bad_commands_are_dropped_and_counted(procs, ros, tmp_path, mode):
     def send(values):
         pub.publish(Float64MultiArray(data=[float(v) for v in values]))
 
+    if mode == "lockstep":  # the test is the controller, and there is no trajectory node: start it
+        assert ros.spin_until(lambda: pub.get_subscription_count() >= 1, 60.0, [plant]), plant.text()
+        assert ros.spin_until(lambda: ros.trigger("/plant/start").success, 30.0, [plant]), plant.text()
+
     assert ros.spin_until(lambda: states and pub.get_subscription_count() >= 1, 60.0, [plant]), \
         "the plant did not start publishing /joint_states:\n" + plant.text()
     if mode == "realtime":  # a valid command first: the plant must keep it through the bad ones

@@ -224,7 +224,7 @@ def test_bad_parameters_raise_clear_errors(ros_env, tmp_path):
     try:
         for name, value, message in [("metadata_json", "[1, 2]", "must be a JSON object"),
                                      ("metadata_json", "{law: ffc", "not valid JSON"),
-                                     ("topics", ["joint_states"], "must be absolute")]:
+                                     ("topics", ["no spaces allowed"], "invalid topic name")]:
             with pytest.raises(RecorderError, match=message):
                 RecorderNode(parameter_overrides=[Parameter("bag", value=str(tmp_path / name)),
                                                   Parameter(name, value=value)])

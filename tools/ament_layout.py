@@ -3,7 +3,7 @@
 `pip install` puts console scripts in <prefix>/bin and, for an editable install, no data files
 at all. `ros2 run` and ament_index_python look for
   <prefix>/share/ament_index/resource_index/packages/ridc_control   (the package marker)
-  <prefix>/share/ridc_control/package.xml, config/*.yaml
+  <prefix>/share/ridc_control/package.xml, config/*.yaml, launch/*.launch.py
   <prefix>/lib/ridc_control/<executable>                              (executables)
 This script writes exactly those, for the prefix of the running interpreter (the venv).
 """
@@ -27,6 +27,9 @@ def main():
     shutil.copy2(root / "package.xml", share / "package.xml")
     for f in sorted((root / "config").glob("*.yaml")):
         shutil.copy2(f, share / "config" / f.name)
+    (share / "launch").mkdir(parents=True, exist_ok=True)
+    for f in sorted((root / "launch").glob("*.launch.py")):
+        shutil.copy2(f, share / "launch" / f.name)
     lib = prefix / "lib" / PACKAGE
     lib.mkdir(parents=True, exist_ok=True)
     names = [ep.name for ep in distribution(PACKAGE).entry_points if ep.group == "console_scripts"]

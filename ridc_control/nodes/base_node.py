@@ -23,12 +23,16 @@ __all__ = ["ParamSpec", "mode_spec", "float_list", "SuiteNode", "NodeFailure", "
 RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
+# The suite's topics as seen from a node in the suite's namespace (ros2_control's names; only
+# /clock is global). The controller publishes ``~/internals`` and the plant ``~/status``, which
+# are these names as long as the nodes keep their names ``controller`` and ``plant``. Node-relative
+# names make ``--ros-args -r __ns:=/arm1`` move a whole suite, and remaps work as usual.
 TOPICS = {
-    "joint_states": "/joint_states",
-    "commands": "/effort_controller/commands",
-    "desired": "/desired_state",
-    "internals": "/controller/internals",
-    "plant_status": "/plant/status",
+    "joint_states": "joint_states",
+    "commands": "effort_controller/commands",
+    "desired": "desired_state",
+    "internals": "controller/internals",
+    "plant_status": "plant/status",
     "clock": "/clock",
 }
 
@@ -256,7 +260,7 @@ class SuiteNode(Node):
     def _on_ready(self, request, response):
         """``~/ready``: the matched readers of each suite topic this node publishes, as
         ``topic=count`` pairs separated by spaces (DDS-level matches, unlike the graph's counts)."""
-        suite = set(TOPICS.values())
+        suite = {self.resolve_topic_name(t) for t in TOPICS.values()}
         response.success = True
         response.message = " ".join(f"{p.topic_name}={p.get_subscription_count()}"
                                     for p in self.publishers if p.topic_name in suite)

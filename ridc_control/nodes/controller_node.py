@@ -34,6 +34,31 @@ from ..laws import LAWS
 from ..scenario import build_law, load_scenario
 
 
+class _NameMap:
+    """Where each configured joint sits in a message's name list, cached per name list.
+
+    ``indices(names)``: True when the message is in the configured order already, an index array
+    to reorder it otherwise, None when a configured joint is missing."""
+
+    def __init__(self, joints):
+        self.joints = list(joints)
+        self._names = None
+        self._idx = None
+
+    def indices(self, names):
+        if names != self._names:
+            names = list(names)
+            if any(j not in names for j in self.joints):
+                return None
+            idx = [names.index(j) for j in self.joints]
+            self._idx = True if idx == list(range(len(names))) else np.array(idx)
+            self._names = names
+        return self._idx
+
+    def missing(self, names):
+        return [j for j in self.joints if j not in list(names)]
+
+
 def internals_fields(n):
     names = ["stamp"]
     for prefix in ("e", "ed", "phi_h", "phi_f"):
@@ -49,6 +74,10 @@ def controller_specs(d):
         return float_list(d[key])
     return [
         ParamSpec("law", d.get("law", "ffc"), "control law", choices=LAWS),
+        ParamSpec("joints", list(d.get("joints", ["joint1", "joint2"])),
+                  "joint names, in the order of the commands and of the model's joints; joint_states and "
+                  "desired_state are mapped by name (ros2_control's joint_state_broadcaster does not "
+                  "promise an order)", read_only=True),
         mode_spec("one step per state sample"),
         ParamSpec("dt", f(d.get("dt", 1e-3)), "control period [s]", read_only=True, low=1e-5, high=1.0),
         ParamSpec("nominal.m1", f(d["nominal.m1"]), "nominal mass of link 1 [kg]", low=1e-6, high=1e3),
@@ -86,7 +115,7 @@ class ControllerNode(SuiteNode):
         self.n = self.law.n
         self._pending = None
         self.pub_cmd = self.create_publisher(Float64MultiArray, TOPICS["commands"], RELIABLE_1K)
-        self.pub_int = self.create_publisher(Float64MultiArray, TOPICS["internals"], RELIABLE_1K)
+        self.pub_int = self.create_publisher(Float64MultiArray, "~/internals", RELIABLE_1K)
         subs = [self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K),
                 self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, RELIABLE_1K)]
         self._subs = subs
@@ -105,6 +134,11 @@ class ControllerNode(SuiteNode):
         self._last_step_mono = None
         self.steps = 0
         self.latest_desired = None
+        self.joints = list(p["joints"])
+        if len(self.joints) != self.n or len(set(self.joints)) != self.n:
+            raise ValueError(f"joints must name the law's {self.n} joints once each, got {self.joints}")
+        self._state_map = _NameMap(self.joints)
+        self._desired_map = _NameMap(self.joints)
         self._cache_limits(p)
         self.get_logger().info(f"controller ready: law {self.law.name}, mode {self.mode}, dt {self.law.dt * 1e3:g} ms")
 
@@ -138,11 +172,21 @@ class ControllerNode(SuiteNode):
     # --- inputs -----------------------------------------------------------------------------
     def on_state(self, msg):
         ns = stamp_ns(msg.header.stamp)
-        if len(msg.position) != self.n or len(msg.velocity) != self.n:
-            self.get_logger().error(f"joint_states with {len(msg.position)} positions, {len(msg.velocity)} velocities "
-                                    f"for {self.n} joints: ignored", throttle_duration_sec=1.0)
+        idx = self._state_map.indices(msg.name)
+        if idx is None:
+            self.get_logger().error(f"joint_states names {list(msg.name)} lack {self._state_map.missing(msg.name)} "
+                                    f"(joints = {self.joints}): ignored", throttle_duration_sec=1.0)
             return
-        self.state = (ns, np.array(msg.position), np.array(msg.velocity), time.monotonic())
+        n_names = len(msg.name)
+        if len(msg.position) != n_names or len(msg.velocity) != n_names:
+            self.get_logger().error(f"joint_states with {n_names} names, {len(msg.position)} positions and "
+                                    f"{len(msg.velocity)} velocities: ignored", throttle_duration_sec=1.0)
+            return
+        if idx is True:
+            q, qd = np.array(msg.position), np.array(msg.velocity)
+        else:
+            q, qd = np.array(msg.position)[idx], np.array(msg.velocity)[idx]
+        self.state = (ns, q, qd, time.monotonic())
         if self.mode == "lockstep":
             self.try_step()
 
@@ -150,11 +194,19 @@ class ControllerNode(SuiteNode):
         if not msg.points:
             return
         pt = msg.points[0]
-        sample = (np.array(pt.positions), np.array(pt.velocities), np.array(pt.accelerations))
-        if any(len(a) != self.n for a in sample):
-            self.get_logger().error("desired_state point must carry positions, velocities and accelerations for "
-                                    f"{self.n} joints: ignored", throttle_duration_sec=1.0)
+        idx = self._desired_map.indices(msg.joint_names)
+        if idx is None:
+            self.get_logger().error(f"desired_state joint_names {list(msg.joint_names)} lack "
+                                    f"{self._desired_map.missing(msg.joint_names)} (joints = {self.joints}): ignored",
+                                    throttle_duration_sec=1.0)
             return
+        sample = (np.array(pt.positions), np.array(pt.velocities), np.array(pt.accelerations))
+        if any(len(a) != len(msg.joint_names) for a in sample):
+            self.get_logger().error("desired_state point must carry positions, velocities and accelerations for "
+                                    f"each of its {len(msg.joint_names)} joint_names: ignored", throttle_duration_sec=1.0)
+            return
+        if idx is not True:
+            sample = tuple(a[idx] for a in sample)
         ns = stamp_ns(msg.header.stamp)
         if self.mode == "lockstep":
             self.desired[ns] = sample

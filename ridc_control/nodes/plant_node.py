@@ -65,8 +65,21 @@ def plant_specs(defaults: dict):
         ParamSpec("duration", f(d.get("duration", 0.0)), "run length [s]; 0 = until stopped", low=0.0, high=1e7),
         ParamSpec("command_timeout", 5.0, "lockstep: seconds to wait for a command before failing; "
                   "realtime: seconds without a command before zero torque", low=1e-3, high=1e4),
-        ParamSpec("autostart", True, "start as soon as expect_subscribers readers of /joint_states are matched"),
-        ParamSpec("expect_subscribers", 1, "matched /joint_states readers needed before starting", low=0, high=100),
+        ParamSpec("joint_names", list(d.get("joint_names", ["joint1", "joint2"])),
+                  "joint names published in joint_states (JointState.name)", read_only=True),
+        ParamSpec("autostart", True, "start when the loop is connected: a controller (reading joint_states, "
+                  "publishing effort_controller/commands) and, in lockstep, a trajectory node (reading /clock, "
+                  "publishing the controller's desired_state); otherwise wait for ~/start"),
+        ParamSpec("expect_subscribers", 1, "matched joint_states readers needed before starting", low=0, high=100),
+        ParamSpec("exit_when_done", False, "end the node (exit status 0) exit_linger seconds after the run "
+                  "completes, so that a launch file ends with the run", read_only=True),
+        ParamSpec("exit_linger", 1.0, "seconds a finished plant keeps serving before exit_when_done ends it "
+                  "(the last messages reach their readers)", low=0.0, high=60.0),
+        ParamSpec("start_settle", 1.0, "autostart: seconds the loop must stay connected before the run "
+                  "starts (time for the other readers, e.g. a recorder, to match their publishers)",
+                  low=0.0, high=60.0),
+        ParamSpec("wait_report_period", 3.0, "seconds between the messages that say what a waiting plant waits for",
+                  low=0.1, high=1e4),
         ParamSpec("republish_period", 0.5, "lockstep: republish the current state after this many seconds "
                   "without a command (readers drop duplicates by stamp)", low=1e-3, high=1e4),
         ParamSpec("pause_at", [-1.0], "lockstep: simulated times [s] at which the run pauses before publishing "
@@ -86,11 +99,13 @@ class PlantNode(SuiteNode):
         self.mode = p["mode"]
         self.plant = build_plant(p)
         self.n = self.plant.n
-        self.joint_names = list(self.plant.arm.joint_names)
+        self.joint_names = list(p["joint_names"])
+        if len(self.joint_names) != self.n or len(set(self.joint_names)) != self.n:
+            raise ValueError(f"joint_names must name the arm's {self.n} joints once each, got {self.joint_names}")
         self.dt_ns = int(round(p["dt"] * 1e9))
         self.dt = self.dt_ns * 1e-9
         self.pub_state = self.create_publisher(JointState, TOPICS["joint_states"], RELIABLE_1K)
-        self.pub_status = self.create_publisher(Float64MultiArray, TOPICS["plant_status"], 10)
+        self.pub_status = self.create_publisher(Float64MultiArray, "~/status", 10)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], RELIABLE_1K) if self.mode == "lockstep" else None
         self.cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
         self.hot_subscriptions = [self.cmd_sub]
@@ -107,6 +122,10 @@ class PlantNode(SuiteNode):
         self.tau_cmd = np.zeros(self.n)
         self.last_cmd_wall = None
         self.waiting_since = None
+        self._last_wait_report = time.monotonic()
+        self._rt_phase = None
+        self._exit_at = None
+        self._connected_since = None
         self._msg = JointState()
         self._msg.name = self.joint_names
         self._clock_msg = Clock()
@@ -180,11 +199,50 @@ class PlantNode(SuiteNode):
             response.message = f"reset to q = {self.q.tolist()} rad"
         return response
 
+    def missing_for_start(self) -> list:
+        """What the loop still lacks before an autostart, as phrases; empty when it is connected.
+
+        From the ROS graph: a controller is a node that reads joint_states and publishes the
+        commands; in lockstep a trajectory node reads /clock and publishes the controller's
+        desired_state. DDS-level matches of the plant's own endpoints come on top, so the first
+        state is not published before its readers can receive it."""
+        state_topic, cmd_topic = self.pub_state.topic_name, self.cmd_sub.topic_name
+        missing = []
+
+        def nodes(infos):
+            return {(i.node_namespace, i.node_name) for i in infos}
+        readers = nodes(self.get_subscriptions_info_by_topic(state_topic))
+        controllers = readers & nodes(self.get_publishers_info_by_topic(cmd_topic))
+        if not controllers or self.cmd_sub.get_publisher_count() < 1:
+            missing.append(f"a controller (reading {state_topic}, publishing {cmd_topic})")
+        need = self.get_parameter("expect_subscribers").value
+        have = self.pub_state.get_subscription_count()
+        if have < need:
+            missing.append(f"{need} matched readers of {state_topic} (have {have})")
+        if self.mode == "lockstep":
+            desired = self.resolve_topic_name(TOPICS["desired"])
+            clock_readers = nodes(self.get_subscriptions_info_by_topic(self.pub_clock.topic_name))
+            trajectories = clock_readers & nodes(self.get_publishers_info_by_topic(desired))
+            if not trajectories or self.pub_clock.get_subscription_count() < 1:
+                missing.append(f"a trajectory node (reading /clock, publishing {desired})")
+            elif controllers and not controllers & nodes(self.get_subscriptions_info_by_topic(desired)):
+                missing.append(f"the controller's subscription to {desired}")
+        return missing
+
     def on_housekeeping(self):
         now = time.monotonic()
         if not self.started and self.get_parameter("autostart").value and not self.done:
-            if self.pub_state.get_subscription_count() >= self.get_parameter("expect_subscribers").value:
+            missing = self.missing_for_start()
+            if missing:
+                self._connected_since = None
+            elif self._connected_since is None:
+                self._connected_since = now
+            if not missing and now - self._connected_since >= self.get_parameter("start_settle").value:
                 self.begin()
+            elif missing and now - self._last_wait_report > self.get_parameter("wait_report_period").value:
+                self._last_wait_report = now
+                self.get_logger().info("waiting to start: no " + "; no ".join(missing)
+                                       + " (or call ~/start)")
         if self.mode == "lockstep" and self.started and not self.done and self.waiting_since is not None:
             waited = now - self.waiting_since
             if waited > self.get_parameter("command_timeout").value:
@@ -255,6 +313,8 @@ class PlantNode(SuiteNode):
         self.waiting_since = None
         self.publish_status()
         self.get_logger().info(f"run complete: {self.k} steps, {self.dropped} commands dropped")
+        if self.get_parameter("exit_when_done").value:
+            self._exit_at = time.monotonic() + self.get_parameter("exit_linger").value
 
     def publish_step(self, republish=False):
         """Publish /clock and /joint_states of step k (lockstep) and wait for its command."""
@@ -282,16 +342,25 @@ class PlantNode(SuiteNode):
         hot = HotLoop(self, self.hot_subscriptions)
         ctx = self.context
         while ctx.ok() and not stop_requested():
-            if self.mode == "realtime" and self.started and not self.done:
+            if self._exit_at is not None and time.monotonic() >= self._exit_at:
+                self.get_logger().info("exit_when_done: the run is complete, exiting")
+                return
+            if self.mode == "realtime" and not self.done:
+                # before the run: the initial state held (brakes on), published at the loop
+                # rate with zero effort, as a robot's driver publishes from the start
+                self._rt_phase = self.started
                 DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=hot).spin()
             else:
                 hot.spin_once()
 
     def loop_should_stop(self):
-        return self.done or not self.started
+        return self.done or self._rt_phase != self.started
 
     def on_realtime_tick(self, _k):
-        if not self.started or self.done:
+        if self.done:
+            return
+        if not self.started:
+            self._publish_state(time.time_ns())
             return
         now = time.monotonic()
         if now < self.t0_mono:

@@ -53,11 +53,11 @@ from ..bag import BagWriteError, BagWriter, MsgDefError
 __all__ = ["Recorder", "RecorderError", "DEFAULT_TOPICS", "KNOWN_TYPES", "parse_metadata_json", "main"]
 
 KNOWN_TYPES = {
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/desired_state": "trajectory_msgs/msg/JointTrajectory",
-    "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
-    "/controller/internals": "std_msgs/msg/Float64MultiArray",
-    "/plant/status": "std_msgs/msg/Float64MultiArray",
+    "joint_states": "sensor_msgs/msg/JointState",
+    "desired_state": "trajectory_msgs/msg/JointTrajectory",
+    "effort_controller/commands": "std_msgs/msg/Float64MultiArray",
+    "controller/internals": "std_msgs/msg/Float64MultiArray",
+    "plant/status": "std_msgs/msg/Float64MultiArray",
     "/clock": "rosgraph_msgs/msg/Clock",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
     "/rosout": "rcl_interfaces/msg/Log",
@@ -169,11 +169,16 @@ class Recorder(Node):
         self.poll_period = self._declare("poll_period", 0.02, "s, how often the subscriptions are drained",
                                          ParameterType.PARAMETER_DOUBLE,
                                          floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.1)])
-        topics = list(dict.fromkeys(str(t) for t in topics))
-        for t in topics:
-            if not t.startswith("/"):
-                raise RecorderError(f"topic names must be absolute, got {t!r}")
+        # relative names are the suite's, in the recorder's namespace (``-r __ns:=/arm1``)
+        try:
+            topics = list(dict.fromkeys(self.resolve_topic_name(str(t)) for t in topics))
+            known = {self.resolve_topic_name(t): ty for t, ty in KNOWN_TYPES.items()}
+        except Exception as exc:  # rclpy's InvalidTopicNameException and the like
+            raise RecorderError(f"invalid topic name in {list(topics)}: {exc}") from exc
         metadata = parse_metadata_json(meta_text)
+        # the suite's namespace, so that the analysis finds its topics (ridc-analyze)
+        if self.get_namespace() != "/":
+            metadata.setdefault("namespace", self.get_namespace())
         if not bag:
             bag = time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
@@ -187,8 +192,8 @@ class Recorder(Node):
         self._last_flush = time.monotonic()
         self._started = time.monotonic()
         for t in topics:
-            if t in KNOWN_TYPES:
-                self._add(t, KNOWN_TYPES[t], record=True)
+            if t in known:
+                self._add(t, known[t], record=True)
             else:
                 self._pending.append(t)
         if self.sim_time:

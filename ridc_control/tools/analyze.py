@@ -36,7 +36,7 @@ from ..bag import BagError, BagWarning, load_bag
 from ..metrics import PAPER_TABLE1, run_metrics
 
 __all__ = ["AnalysisError", "Run", "load_run", "analyze_run", "analyze", "format_report",
-           "format_table", "plot_runs", "parse_window", "main", "TOPICS"]
+           "format_table", "plot_runs", "parse_window", "main", "TOPICS", "suite_topics"]
 
 TOPICS = {"actual": "/joint_states", "desired": "/desired_state", "commands": "/effort_controller/commands",
           "internals": "/controller/internals", "status": "/plant/status"}
@@ -104,6 +104,19 @@ def _pair(a_ns, d_ns, mode):
     return ia, None, "interpolated"
 
 
+def realtime_start_ns(status_stamp, status_step, dt):
+    """t = 0 of a realtime run [ns since 1970] from /plant/status (``stamp`` [s] = t0 + step * dt
+    once the run has started, a small simulated time before), or None when it never started.
+
+    A realtime plant publishes its held state before the run (as a robot's driver does), so
+    the samples before t0 are not part of the run."""
+    stamp, step = np.asarray(status_stamp, dtype=float), np.asarray(status_step, dtype=float)
+    ok = np.isfinite(stamp) & np.isfinite(step) & (stamp > 1e8)
+    if not ok.any():
+        return None
+    return int(round((stamp[ok][-1] - step[ok][-1] * dt) * 1e9))
+
+
 def pair_samples(a_ns, q, qd, eff, d_ns, q_des, qd_des, mode) -> dict:
     """Pair actual samples (stamps ``a_ns``, sorted; ``q``, ``qd``, ``eff`` (N, n)) with desired
     samples (``d_ns`` sorted; ``q_des``, ``qd_des``), as in :func:`_pair`.
@@ -131,15 +144,29 @@ def pair_samples(a_ns, q, qd, eff, d_ns, q_des, qd_des, mode) -> dict:
             "t_tau": t[:-1], "ia": ia, "id": id_, "pairing": how}
 
 
+def suite_topics(namespace: str = "") -> dict:
+    """:data:`TOPICS` of a suite run in ``namespace`` (e.g. ``/arm1``; "" = the root)."""
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return {k: ns + v for k, v in TOPICS.items()}
+
+
 def load_run(path, name=None) -> Run:
-    """Read a bag and pair its desired and actual samples (AnalysisError / BagError)."""
-    bag = load_bag(path, topics=list(TOPICS.values()))   # problems are issued as BagWarning
+    """Read a bag and pair its desired and actual samples (AnalysisError / BagError).
+
+    A suite run in a namespace (its recorder stores it in the bag's metadata) is read from
+    that namespace's topics."""
+    topics = TOPICS
+    bag = load_bag(path, topics=list(topics.values()))   # problems are issued as BagWarning
+    ns = str(bag.metadata.get("namespace", "") or "")
+    if ns.strip("/"):
+        topics = suite_topics(ns)
+        bag = load_bag(path, topics=list(topics.values()))
     meta = bag.metadata
     name = name or Path(bag.path).name.removesuffix(".mcap")
     for key in ("actual", "desired"):
-        if TOPICS[key] not in bag or bag[TOPICS[key]].count == 0:
-            raise AnalysisError(f"bag {bag.path} has no {TOPICS[key]} messages: nothing to analyse")
-    js, des = bag[TOPICS["actual"]], bag[TOPICS["desired"]]
+        if topics[key] not in bag or bag[topics[key]].count == 0:
+            raise AnalysisError(f"bag {bag.path} has no {topics[key]} messages: nothing to analyse")
+    js, des = bag[topics["actual"]], bag[topics["desired"]]
     a_ns = js["stamp_ns"]
     d_ns = des["stamp_ns"]
     ao, do = np.argsort(a_ns, kind="stable"), np.argsort(d_ns, kind="stable")
@@ -149,6 +176,15 @@ def load_run(path, name=None) -> Run:
     if n == 0:
         raise AnalysisError(f"bag {bag.path}: /joint_states position is empty")
     q, qd, eff = pos[ao], _col(js, "velocity", bag.path, n)[ao], _col(js, "effort", bag.path, n)[ao]
+    start_ns = None
+    if meta.get("mode") == "realtime" and topics["status"] in bag and bag[topics["status"]].count:
+        st = bag[topics["status"]]
+        dt = _float(meta, "dt", float(np.median(np.diff(a_ns)) * 1e-9) if len(a_ns) > 1 else 1e-3)
+        if "stamp" in st and "step" in st:
+            start_ns = realtime_start_ns(st["stamp"], st["step"], dt)
+        if start_ns is not None:   # drop the held state published before the run
+            keep = a_ns >= start_ns - int(dt * 5e8)
+            a_ns, q, qd, eff = a_ns[keep], q[keep], qd[keep], eff[keep]
     q_des_all = _col(des, "positions", bag.path, n)[do]
     qd_des_all = _col(des, "velocities", bag.path, n)[do]
     try:
@@ -164,16 +200,21 @@ def load_run(path, name=None) -> Run:
     run.extra["bag_complete"] = bag.complete
     run.extra["bag_problems"] = list(bag.problems)
     run.extra["period_s"] = float(np.median(np.diff(a_ns)) * 1e-9) if len(a_ns) > 1 else float("nan")
-    if TOPICS["status"] in bag and bag[TOPICS["status"]].count:
-        st = bag[TOPICS["status"]]
+    if topics["status"] in bag and bag[topics["status"]].count:
+        st = bag[topics["status"]]
         for key, out in (("dropped_commands", "dropped_commands"), ("step", "plant_steps")):
             if key in st:
                 v = np.asarray(st[key], dtype=float)
                 v = v[np.isfinite(v)]
                 run.extra[out] = int(v.max()) if len(v) else None
-    if TOPICS["internals"] in bag and bag[TOPICS["internals"]].count:
-        topic = bag[TOPICS["internals"]]
-        run.extra["loop"] = loop_stats(topic, topic.count)
+    if topics["internals"] in bag and bag[topics["internals"]].count:
+        topic = bag[topics["internals"]]
+        columns, count = topic, topic.count
+        if start_ns is not None and "stamp" in topic:
+            keep = np.asarray(topic["stamp"], dtype=float) >= start_ns * 1e-9 - 0.5 * _float(meta, "dt", 1e-3)
+            columns = {k: np.asarray(topic[k])[keep] for k in topic}
+            count = int(keep.sum())
+        run.extra["loop"] = loop_stats(columns, count)
     return run
 
 

@@ -66,6 +66,7 @@ class ExperimentConfig:
     log_dir: str | None = None
     startup_timeout: float = 60.0
     quiet: bool = False
+    namespace: str = ""                # ROS namespace of the whole suite, e.g. /arm1 ("" = root)
 
 
 def parse_schedule(items) -> list:
@@ -110,6 +111,18 @@ def free_domain_id() -> int:
     rng = random.SystemRandom()
     free = sorted(set(range(1, 101)) - domains_in_use())
     return rng.choice(free) if free else rng.randint(1, 100)
+
+
+def normalize_namespace(namespace: str) -> str:
+    """``arm1`` or ``/arm1/`` -> ``/arm1``; "" or "/" -> "" (the root namespace)."""
+    ns = "/" + (namespace or "").strip().strip("/")
+    if ns == "/":
+        return ""
+    import re
+    if not re.fullmatch(r"(/[A-Za-z][A-Za-z0-9_]*)+", ns):
+        raise ExperimentError(f"--namespace {namespace!r} is not a valid ROS namespace "
+                              "(tokens of letters, digits and _, each starting with a letter, separated by /)")
+    return ns
 
 
 def ros_environment(domain_id=None) -> dict:
@@ -219,7 +232,7 @@ class _Monitor:
     """The launcher's own ROS node: plant status, parameter services, and (without a recorder)
     the samples the metrics need."""
 
-    def __init__(self, mode, collect):
+    def __init__(self, mode, collect, namespace=""):
         import rclpy
         from rclpy.node import Node
         from sensor_msgs.msg import JointState
@@ -232,7 +245,9 @@ class _Monitor:
         # the launcher's own SIGINT/SIGTERM handlers stop the run; rclpy's would shut the
         # context down under the monitor's feet
         rclpy.init(args=["--ros-args", "-r", "__node:=ridc_experiment"], signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("ridc_experiment")
+        # in the suite's namespace: the suite's relative topic and service names resolve as theirs
+        self.namespace = namespace or "/"
+        self.node = Node("ridc_experiment", namespace=self.namespace)
         self.status = None
         self.status_fields = None
         self.states, self.desired, self.internals = [], [], []
@@ -290,7 +305,12 @@ class _Monitor:
                 last = time.monotonic()
 
     def node_names(self):
-        return set(self.node.get_node_names())
+        """Names of the nodes in the suite's namespace."""
+        return {name for name, ns in self.node.get_node_names_and_namespaces() if ns == self.namespace}
+
+    def topic(self, name):
+        """A suite topic name resolved in the suite's namespace."""
+        return self.node.resolve_topic_name(name)
 
     def call(self, srv_type, name, request, timeout=10.0):
         client = self.node.create_client(srv_type, name)
@@ -316,7 +336,7 @@ class _Monitor:
         from rcl_interfaces.srv import GetParameters, SetParameters
         from rclpy.parameter import Parameter, parameter_value_to_python
         names = list(values)
-        current = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=names))
+        current = self.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names))
         req = SetParameters.Request()
         for name, cur in zip(names, current.values):
             value = values[name]
@@ -327,12 +347,60 @@ class _Monitor:
                 if all(isinstance(x, float) for x in old):
                     value = [float(x) for x in value]
             req.parameters.append(Parameter(name, value=value).to_parameter_msg())
-        res = self.call(SetParameters, f"/{node}/set_parameters", req)
+        res = self.call(SetParameters, f"{node}/set_parameters", req)
         return {n: (r.successful, r.reason) for n, r in zip(names, res.results)}
 
     def close(self):
         self.node.destroy_node()
         self.rclpy.try_shutdown()
+
+
+def suite_parameters(cfg: ExperimentConfig, launched: bool = False):
+    """The parameters of the plant, controller and trajectory nodes for ``cfg``, and the control
+    period [s] and the trajectory object; raises ScenarioError/ExperimentError on bad settings.
+
+    ``launched``: for a suite without this launcher (``ros2 launch``): the plant starts by itself
+    once the loop is connected and exits when the run is done. The numbers are the same."""
+    params = load_scenario(cfg.scenario, cfg.overrides)
+    dt = 1.0 / cfg.rate if cfg.rate else float(params["plant"].get("dt", 1e-3))
+    trajectory = build_trajectory(params["trajectory"])  # validate before starting anything
+    pause_times = [s.time for s in cfg.sets] if cfg.mode == "lockstep" else []
+    collect = not cfg.record and not launched
+    # matched joint_states readers before the start: controller + recorder or launcher
+    params["plant"].update(mode=cfg.mode, dt=dt, duration=float(cfg.duration), autostart=launched,
+                           expect_subscribers=1 + (1 if cfg.record or collect else 0),
+                           pause_at=[float(t) for t in pause_times] or [-1.0])
+    if launched:
+        params["plant"]["exit_when_done"] = True
+    params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
+    params["trajectory"].update(mode=cfg.mode, dt=dt)
+    return params, dt, trajectory
+
+
+def recorder_parameters(cfg: ExperimentConfig, params: dict, dt: float, trajectory, bag) -> dict:
+    """The recorder's parameters: the bag path and the run's configuration as bag metadata."""
+    meta = {"law": cfg.law, "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": repr(float(cfg.duration)),
+            "dt": repr(dt), "steady_start": repr(trajectory.period or 0.0),
+            "trajectory": params["trajectory"]["trajectory"], "integrator": str(params["plant"].get("integrator")),
+            "substeps": str(params["plant"].get("substeps")),
+            "schedule": json.dumps([[s.time, f"{s.node}.{s.param}", s.value] for s in cfg.sets]),
+            "parameters": json.dumps({k: params[k] for k in ("plant", "controller", "trajectory")}, default=str),
+            **({"namespace": normalize_namespace(cfg.namespace)} if cfg.namespace.strip("/") else {}),
+            "package_version": _package_version(), "git_commit": _git_commit()}
+    return {"bag": str(bag), "metadata_json": json.dumps(meta)}
+
+
+def write_params_file(params: dict, path, namespace: str = "") -> Path:
+    """Write ``params`` ({node: {name: value}}) as a ROS parameter file for the nodes of a suite
+    in ``namespace`` (sections are matched against the fully qualified node name); returns the path."""
+    path = Path(path)
+    ns = normalize_namespace(namespace)
+    path.write_text(yaml.safe_dump(
+        {(f"{ns}/{node}" if ns else node): {"ros__parameters": _nest(_coerce_floats(values)) if node != "recorder"
+                                            else values}
+         for node, values in params.items() if node in ("plant", "controller", "trajectory", "recorder")},
+        sort_keys=False))
+    return path
 
 
 def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
@@ -342,18 +410,11 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     """
     if cfg.mode not in ("lockstep", "realtime"):
         raise ExperimentError(f"--mode must be lockstep or realtime, got {cfg.mode!r}")
+    namespace = normalize_namespace(cfg.namespace)
     if not cfg.duration > 0:
         raise ExperimentError(f"--duration must be > 0 s, got {cfg.duration!r}")
-    params = load_scenario(cfg.scenario, cfg.overrides)
-    dt = 1.0 / cfg.rate if cfg.rate else float(params["plant"].get("dt", 1e-3))
-    trajectory = build_trajectory(params["trajectory"])  # validate before starting anything
-    pause_times = [s.time for s in cfg.sets] if cfg.mode == "lockstep" else []
+    params, dt, trajectory = suite_parameters(cfg)
     collect = not cfg.record
-    # matched /joint_states readers before the start: controller + recorder or launcher
-    params["plant"].update(mode=cfg.mode, dt=dt, duration=float(cfg.duration), autostart=False,
-                           expect_subscribers=2, pause_at=[float(t) for t in pause_times] or [-1.0])
-    params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
-    params["trajectory"].update(mode=cfg.mode, dt=dt)
     use_sim = cfg.mode == "lockstep"
     for s in cfg.sets:
         if s.node not in ("plant", "controller", "trajectory"):
@@ -365,24 +426,13 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         if bag.exists():
             raise ExperimentError(f"bag {bag} already exists; choose another --bag")
         bag.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"law": cfg.law, "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": repr(float(cfg.duration)),
-                "dt": repr(dt), "steady_start": repr(trajectory.period or 0.0),
-                "trajectory": params["trajectory"]["trajectory"], "integrator": str(params["plant"].get("integrator")),
-                "substeps": str(params["plant"].get("substeps")),
-                "schedule": json.dumps([[s.time, f"{s.node}.{s.param}", s.value] for s in cfg.sets]),
-                "parameters": json.dumps({k: params[k] for k in ("plant", "controller", "trajectory")}, default=str),
-                "package_version": _package_version(), "git_commit": _git_commit()}
-        params["recorder"] = {"bag": str(bag), "metadata_json": json.dumps(meta)}
+        params["recorder"] = recorder_parameters(cfg, params, dt, trajectory, bag)
     env = ros_environment(cfg.domain_id)
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
         os.environ[key] = env[key]
     log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix="ridc-experiment-"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    params_file = log_dir / "params.yaml"
-    params_file.write_text(yaml.safe_dump(
-        {node: {"ros__parameters": _nest(_coerce_floats(values)) if node != "recorder" else values}
-         for node, values in params.items() if node in ("plant", "controller", "trajectory", "recorder")},
-        sort_keys=False))
+    params_file = write_params_file(params, log_dir / "params.yaml", namespace)
 
     procs: list[_Proc] = []
     monitor = None
@@ -407,23 +457,27 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         suite = ((("recorder", "recorder_node"),) if cfg.record else ()) + SUITE
         for node, exe in suite:
             extra = ["-p", "use_sim_time:=true"] if use_sim and node != "plant" else []
+            if namespace:
+                extra += ["-r", f"__ns:={namespace}"]
             cmd = resolve_executable(exe, env) + ["--ros-args", "--params-file", str(params_file)] + extra
             procs.append(_Proc(node, exe, cmd, env, log_dir / f"{node}.log"))
-        monitor = _Monitor(cfg.mode, collect)
+        monitor = _Monitor(cfg.mode, collect, namespace)
         # 1. wait for the graph: every node up, and the plant's readers matched
         t_end = time.monotonic() + cfg.startup_timeout
         want = {node for node, _ in suite}
         # graph-level readers each topic needs before the start (the plant checks /joint_states
         # at the DDS level itself); the recorder adds one reader to every topic
         rec, col = (1 if cfg.record else 0), (1 if collect else 0)
+        from ..nodes.base_node import TOPICS
+        tp = monitor.topic
         need = {  # DDS-matched readers per publisher, as each node reports on ~/ready
-            "trajectory": {"/desired_state": 1 + rec + col},
-            "controller": {"/effort_controller/commands": 1 + rec,
-                           "/controller/internals": rec + (1 if cfg.mode == "realtime" else 0)},
-            "plant": {"/joint_states": 1 + rec + col, "/plant/status": 1 + rec},
+            "trajectory": {tp(TOPICS["desired"]): 1 + rec + col},
+            "controller": {tp(TOPICS["commands"]): 1 + rec,
+                           tp(TOPICS["internals"]): rec + (1 if cfg.mode == "realtime" else 0)},
+            "plant": {tp(TOPICS["joint_states"]): 1 + rec + col, tp(TOPICS["plant_status"]): 1 + rec},
         }
         if cfg.mode == "lockstep":
-            need["plant"]["/clock"] = 1 + rec
+            need["plant"][TOPICS["clock"]] = 1 + rec
         from std_srvs.srv import Trigger
         started = False
         while not started:
@@ -436,13 +490,17 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                                       + (f"; missing nodes: {sorted(missing)}" if missing else ""))
             monitor.loop.executor.spin_once(timeout_sec=0.05)
             if want <= monitor.node_names() and _matched(monitor, need):
+                _check_parameters_taken(monitor, params)
                 if cfg.mode == "realtime":  # one time origin for the plant and the trajectory
                     epoch = time.time() + 0.5
                     for node in ("trajectory", "plant"):
                         bad = {k: r for k, (ok, r) in monitor.set_parameters(node, {"epoch": epoch}).items() if not ok}
                         if bad:
                             raise ExperimentError(f"/{node} refused the epoch: {bad}")
-                res = monitor.call(Trigger, "/plant/start", Trigger.Request())
+                    # the realtime plant publishes its held state before the run, so the controller
+                    # may already have adapted to it: the run starts from Theta^ = 0 as in lockstep
+                    monitor.call(Trigger, "controller/reset_adaptation", Trigger.Request())
+                res = monitor.call(Trigger, "plant/start", Trigger.Request())
                 started = res.success
                 if not started:
                     time.sleep(0.05)
@@ -462,7 +520,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                 pending = [s for s in pending if s.time > t_now + 1e-9]
                 _apply_sets(monitor, due, cfg.quiet)
                 monitor.status["paused"] = 0.0
-                res = monitor.call(Trigger, "/plant/start", Trigger.Request())
+                res = monitor.call(Trigger, "plant/start", Trigger.Request())
                 if not res.success:
                     raise ExperimentError(f"could not resume the plant: {res.message}")
             if cfg.mode == "realtime" and pending:
@@ -488,7 +546,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         elif cfg.record:
             time.sleep(0.3)  # the recorder's last poll; SIGINT then drains and closes the bag
         if cfg.mode == "realtime" and monitor.internals and monitor.internals_fields:
-            summary.update(_loop_stats(monitor))
+            summary.update(_loop_stats(monitor, summary))
     except KeyboardInterrupt:
         summary["interrupted"] = True
         raise ExperimentError("interrupted (Ctrl-C): all nodes stopped")
@@ -545,11 +603,24 @@ def _git_commit():
         return "unknown"
 
 
+def _check_parameters_taken(monitor, params):
+    """The nodes run with the run's parameter file (not, say, their defaults because a section
+    name did not match their fully qualified names): a few telling values, read back."""
+    from rclpy.parameter import parameter_value_to_python
+    from rcl_interfaces.srv import GetParameters
+    for node, names in (("plant", ("duration", "mode")), ("controller", ("law", "mode"))):
+        res = monitor.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=list(names)))
+        got = {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+        want = {n: params[node][n] for n in names}
+        if any(got[n] != want[n] for n in names):
+            raise ExperimentError(f"/{node} did not take the run's parameter file: {got} instead of {want}")
+
+
 def _matched(monitor, need) -> bool:
     """True when every node's publishers have the readers ``need`` asks for."""
     from std_srvs.srv import Trigger
     for node, topics in need.items():
-        res = monitor.call(Trigger, f"/{node}/ready", Trigger.Request())
+        res = monitor.call(Trigger, f"{node}/ready", Trigger.Request())
         counts = dict(item.split("=") for item in res.message.split() if "=" in item)
         if any(int(counts.get(topic, 0)) < k for topic, k in topics.items()):
             return False
@@ -575,6 +646,9 @@ def _metrics_from_samples(monitor, trajectory, summary) -> dict:
     if not monitor.states:
         raise ExperimentError("no /joint_states samples were received")
     states = sorted({s[0]: s for s in monitor.states}.values())
+    start_ns = _realtime_start(monitor, summary)
+    if start_ns is not None:   # the held state a realtime plant publishes before the run
+        states = [s for s in states if s[0] >= start_ns - int(summary["dt"] * 5e8)]
     desired = sorted({d[0]: d for d in monitor.desired}.values())
     if not desired:
         raise ExperimentError("no /desired_state samples were received")
@@ -591,9 +665,20 @@ def _metrics_from_samples(monitor, trajectory, summary) -> dict:
     return out
 
 
-def _loop_stats(monitor) -> dict:
+def _realtime_start(monitor, summary):
+    from .analyze import realtime_start_ns
+    st = monitor.status or {}
+    if summary["mode"] != "realtime" or "stamp" not in st:
+        return None
+    return realtime_start_ns([st["stamp"]], [st["step"]], summary["dt"])
+
+
+def _loop_stats(monitor, summary) -> dict:
     from .analyze import loop_fields, loop_stats
     data = np.array(monitor.internals)
+    start_ns = _realtime_start(monitor, summary)
+    if start_ns is not None and "stamp" in monitor.internals_fields:
+        data = data[data[:, monitor.internals_fields.index("stamp")] >= start_ns * 1e-9 - summary["dt"] / 2]
     return loop_fields(loop_stats({name: data[:, i] for i, name in enumerate(monitor.internals_fields)},
                                   data.shape[0]))
 
@@ -613,6 +698,7 @@ def build_parser():
     ap.add_argument("--bag", help="bag directory to record (default runs/<date>-<time>_<law>)")
     ap.add_argument("--no-record", action="store_true", help="do not record; the launcher collects the samples itself")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a random private one)")
+    ap.add_argument("--namespace", default="", help="ROS namespace for the whole suite, e.g. /arm1 (default: root)")
     ap.add_argument("--log-dir", help="directory for the nodes' logs and the run's parameter file")
     return ap
 
@@ -624,7 +710,7 @@ def main(argv=None):
         cfg = ExperimentConfig(law=args.law, scenario=args.scenario, mode=args.mode, duration=args.duration,
                                rate=args.rate, sets=parse_schedule(args.sets), overrides=parse_overrides(args.params),
                                record=not args.no_record, bag=args.bag, domain_id=args.domain_id,
-                               log_dir=args.log_dir)
+                               log_dir=args.log_dir, namespace=args.namespace)
         tty = sys.stderr.isatty()
         marks = {"next": 0.25}
 
