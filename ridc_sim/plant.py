@@ -103,15 +103,21 @@ class Plant:
             l1, l2 = self._lim2
             t1 = min(max(float(tau[0]), -l1), l1)
             t2 = min(max(float(tau[1]), -l2), l2)
-            q1, q2, v1, v2 = self._step_two_link(float(q[0]), float(q[1]), float(v[0]), float(v[1]),
-                                                 t1, t2, t, dt)
+            try:
+                q1, q2, v1, v2 = self._step_two_link(float(q[0]), float(q[1]), float(v[0]), float(v[1]),
+                                                     t1, t2, t, dt)
+            except ArithmeticError:  # overflow to inf/nan inside a step (e.g. a 1e300 N m command)
+                raise PlantDivergedError(t + dt, q, v, "non-finite state") from None
             vl = self.velocity_limit
             # abs(nan) <= vl is False, so this also catches NaN
             if not (abs(v1) <= vl and abs(v2) <= vl and math.isfinite(q1) and math.isfinite(q2)):
                 self._check(np.array((q1, q2)), np.array((v1, v2)), t + dt)
             return np.array((q1, q2)), np.array((v1, v2)), np.array((t1, t2))
         tau = self.saturate(tau)
-        q_next, v_next = self._step_generic(np.asarray(q, float), np.asarray(v, float), tau, t, dt)
+        try:
+            q_next, v_next = self._step_generic(np.asarray(q, float), np.asarray(v, float), tau, t, dt)
+        except (ArithmeticError, np.linalg.LinAlgError):
+            raise PlantDivergedError(t + dt, q, v, "non-finite state") from None
         self._check(q_next, v_next, t + dt)
         return q_next, v_next, tau
 

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import array
 import ctypes
+import difflib
 import math
+import os
 import signal
 import time
 from dataclasses import dataclass
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -31,6 +34,10 @@ TOPICS = {
     "plant_status": "/plant/status",
     "clock": "/clock",
 }
+
+
+# parameters rclpy itself declares or reads: not ours to warn about
+_ROS_OWN_PARAMETERS = ("use_sim_time", "start_type_description_service")
 
 
 class NodeFailure(RuntimeError):
@@ -61,6 +68,70 @@ class ParamSpec:
         elif self.low is not None:
             d.additional_constraints = f"each value in [{self.low}, {self.high}]"
         return d
+
+    @property
+    def kind(self) -> str:
+        """The declared type: bool, int, float, str, or a list of one of them (``float[]``)."""
+        d = self.default
+        if isinstance(d, (list, tuple)):
+            inner = {type(x) for x in d}
+            return f"{inner.pop().__name__}[]" if len(inner) == 1 else "float[]"
+        return type(d).__name__
+
+    def coerce(self, value):
+        """``value`` as the declared type, or ValueError saying why it cannot be.
+
+        An integer where a float is declared (``dt: 1``, ``kp: [100, 100]``: what YAML gives for
+        integer literals) becomes that float; nothing else changes type.
+        """
+        value = _plain(value)
+        kind = self.kind
+        if kind == "float" and isinstance(value, int) and not isinstance(value, bool):
+            return float(value)
+        if kind == "int" and isinstance(value, float) and value.is_integer():
+            return int(value)
+        if kind.endswith("[]"):
+            if not isinstance(value, list):
+                raise ValueError(f"{self.name} must be a list of {kind[:-2]}, got {value!r}")
+            if kind == "float[]" and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+                return [float(x) for x in value]
+            if kind == "str[]" and all(isinstance(x, str) for x in value):
+                return value
+            if not all(type(x).__name__ == kind[:-2] for x in value):
+                raise ValueError(f"{self.name} must be a list of {kind[:-2]}, got {value!r}")
+            return value
+        if type(value).__name__ != kind:
+            raise ValueError(f"{self.name} must be of type {kind}, got {value!r} ({type(value).__name__})")
+        return value
+
+    def check(self, value):
+        """The reason ``value`` (of the declared type) is out of bounds, or None."""
+        name = self.name
+        if self.choices and value not in self.choices:
+            return f"{name} must be one of {list(self.choices)}, got {value!r}"
+        if isinstance(value, (list, array.array)):
+            default = self.default
+            if self.fixed_length and isinstance(default, list) and default and len(value) != len(default):
+                return f"{name} must have {len(default)} entries, got {len(value)}"
+            for v in value:
+                if isinstance(v, float) and not math.isfinite(v):
+                    return f"{name} must be finite, got {list(value)}"
+                if self.low is not None and not (self.low <= v <= self.high):
+                    return f"{name} entries must lie in [{self.low:g}, {self.high:g}], got {list(value)}"
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            if isinstance(value, float) and not math.isfinite(value):
+                return f"{name} must be finite, got {value!r}"
+            if self.low is not None and not (self.low <= value <= self.high):
+                return f"{name} must lie in [{self.low:g}, {self.high:g}], got {value!r}"
+        return None
+
+    def validated(self, value):
+        """``value`` coerced to the declared type and checked; ValueError with the reason."""
+        value = self.coerce(value)
+        reason = self.check(value)
+        if reason:
+            raise ValueError(reason)
+        return value
 
 
 class HotLoop:
@@ -151,6 +222,49 @@ def _request_stop(signum, frame):
     # conversion (pybind11 turns it into a RuntimeError), and shutting the context down here
     # would pull handles from under a callback that is half-way through publishing.
     _STOP["requested"] = True
+
+
+LAUNCHER_ENV = "RIDC_LAUNCHER_PID"   # set by ridc-experiment for the processes it starts
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            state = fh.read().rsplit(")", 1)[1].split()[0]
+        return state not in ("Z", "X")
+    except (OSError, IndexError):
+        return False
+
+
+def watch_launcher(grace=10.0, period=0.5):
+    """End this process when the launcher that started it is gone (nothing else stops it then).
+
+    Only when the launcher asked for it (``$RIDC_LAUNCHER_PID``): a node a user starts from a
+    shell never has it. The parent's death sends SIGTERM (``PR_SET_PDEATHSIG``), and a thread
+    watches the launcher's pid and the parent (``ros2 run`` sits between them) as well: SIGTERM
+    is this process's ordinary stop (the recorder finishes its bag); if it is still alive
+    ``grace`` seconds later it exits at once.
+    """
+    value = os.environ.get(LAUNCHER_ENV, "")
+    if not value.isdigit():
+        return None
+    import threading
+    launcher, parent = int(value), os.getppid()
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+    def watch():
+        while _pid_alive(launcher) and os.getppid() == parent:
+            time.sleep(period)
+        print(f"[WARN] launcher (pid {launcher}) is gone: stopping", flush=True)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(grace)
+        os._exit(1)
+    t = threading.Thread(target=watch, name="launcher-watch", daemon=True)
+    t.start()
+    return t
 
 
 def set_timer_slack(ns=1000):
@@ -247,11 +361,46 @@ class SuiteNode(Node):
     def __init__(self, name, specs, **kwargs):
         super().__init__(name, **kwargs)
         self._specs = {s.name: s for s in specs}
+        self._take_overrides()
         for s in specs:
             self.declare_parameter(s.name, s.default, s.descriptor())
+        self.add_pre_set_parameters_callback(self._coerce_set)
         self.add_on_set_parameters_callback(self._on_set)
         from std_srvs.srv import Trigger
         self.create_service(Trigger, "~/ready", self._on_ready)
+
+    def _take_overrides(self):
+        """Check the start-up values (parameter files, ``-p``) as a runtime change is checked,
+        before they are declared: an int where a float is meant is taken as that float, anything
+        else out of type or bounds ends the node with ValueError naming the parameter."""
+        from rclpy.parameter import Parameter
+        overrides = self._parameter_overrides
+        for name, p in list(overrides.items()):
+            spec = self._specs.get(name)
+            if spec is None:
+                if name not in _ROS_OWN_PARAMETERS and not name.startswith("qos_overrides."):
+                    close = difflib.get_close_matches(name, list(self._specs), n=1)
+                    self.get_logger().warning(f"ignored parameter {name!r}: /{self.get_name()} has no such parameter"
+                                              + (f" (did you mean {close[0]!r}?)" if close else ""))
+                continue
+            # ValueError: run_node says why and exits 2
+            overrides[name] = Parameter(name, value=spec.validated(p.value))
+        for name, spec in self._specs.items():  # defaults too (they come from a scenario file)
+            if name not in overrides:
+                spec.validated(spec.default)
+
+    def _coerce_set(self, parameters):
+        """Runtime changes: an int where a float is declared becomes that float (``ros2 param set
+        /controller kp '[100, 100]'``); other types reach rclpy's own check and its reason."""
+        from rclpy.parameter import Parameter
+        out = []
+        for p in parameters:
+            spec = self._specs.get(p.name)
+            if spec is not None and p.type_ in (Parameter.Type.INTEGER, Parameter.Type.INTEGER_ARRAY) \
+                    and spec.kind in ("float", "float[]"):
+                p = Parameter(p.name, value=spec.coerce(p.value))
+            out.append(p)
+        return out
 
     def _on_ready(self, request, response):
         """``~/ready``: the matched readers of each suite topic this node publishes, as
@@ -268,21 +417,7 @@ class SuiteNode(Node):
 
     def _check_spec(self, name, value):
         s = self._specs.get(name)
-        if s is None:
-            return None
-        if s.choices and value not in s.choices:
-            return f"{name} must be one of {list(s.choices)}, got {value!r}"
-        if isinstance(value, (list, array.array)):
-            if s.fixed_length and isinstance(s.default, list) and s.default and len(value) != len(s.default):
-                return f"{name} must have {len(s.default)} entries, got {len(value)}"
-            for v in value:
-                if isinstance(v, float) and not math.isfinite(v):
-                    return f"{name} must be finite, got {list(value)}"
-                if s.low is not None and not (s.low <= v <= s.high):
-                    return f"{name} entries must lie in [{s.low}, {s.high}], got {list(value)}"
-        elif isinstance(value, float) and not math.isfinite(value):
-            return f"{name} must be finite, got {value!r}"
-        return None
+        return None if s is None else s.check(value)
 
     def _on_set(self, parameters):
         candidate = self.params()
@@ -345,6 +480,7 @@ def run_node(factory, args=None):
     # SIGINT (Ctrl-C) and SIGTERM (the launcher's stop) end the spin loop at its next turn.
     signal.signal(signal.SIGINT, _request_stop)
     signal.signal(signal.SIGTERM, _request_stop)
+    watch_launcher()
     try:
         node = factory()
         node.spin()
@@ -354,6 +490,9 @@ def run_node(factory, args=None):
     except NodeFailure:
         code = getattr(node, "exit_code", 1) or 1
     except ValueError as exc:  # bad startup parameters: say why, no traceback
+        print(f"[ERROR] {exc}", flush=True)
+        code = 2
+    except ParameterException as exc:  # rclpy's own refusal of a start-up value
         print(f"[ERROR] {exc}", flush=True)
         code = 2
     finally:

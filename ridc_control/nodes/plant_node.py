@@ -169,6 +169,14 @@ class PlantNode(SuiteNode):
         return response
 
     def on_reset(self, request, response):
+        if self.started and not self.done and not self.get_parameter("autostart").value:
+            # a run started through ~/start (a launcher) waits for its end: a reset would leave
+            # it waiting for ever
+            response.success = False
+            response.message = (f"refused: a run started by ~/start is in progress (step {self.k}); "
+                                "reset once it is complete")
+            self.get_logger().warning(f"reset {response.message}")
+            return response
         self.q, self.v = initial_state(self.params())
         self.tau_applied = np.zeros(self.n)
         self.tau_cmd = np.zeros(self.n)

@@ -49,6 +49,7 @@ from rclpy.subscription import Subscription
 from rclpy.time import Time
 
 from ..bag import BagWriteError, BagWriter, MsgDefError
+from .base_node import watch_launcher
 
 __all__ = ["Recorder", "RecorderError", "DEFAULT_TOPICS", "KNOWN_TYPES", "parse_metadata_json", "main"]
 
@@ -412,6 +413,7 @@ def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _sigterm)
+    watch_launcher()
     node = None
     code = 0
     try:
