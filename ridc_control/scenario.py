@@ -7,6 +7,7 @@ run and a ``ridc-sim`` run of one file are the same experiment.
 """
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import sys
@@ -25,7 +26,7 @@ from .laws import ControlLaw
 from .trajectories import make_trajectory
 
 __all__ = ["SCENARIOS", "ScenarioError", "config_dir", "scenario_path", "load_params",
-           "load_scenario", "build_plant", "build_nominal_model", "build_design", "build_basis",
+           "load_scenario", "closest", "build_plant", "build_nominal_model", "build_design", "build_basis",
            "build_law", "build_trajectory", "initial_state"]
 
 SCENARIOS = ("study", "paper")
@@ -83,11 +84,19 @@ def _flatten(prefix, value, out):
         out[prefix] = value
 
 
+WILDCARD = "**"   # a ``/**:`` section: parameters for every node
+
+
 def load_params(path) -> dict:
-    """Read a ROS 2 parameter file into ``{node_name: {dotted.param: value}}``."""
+    """Read a ROS 2 parameter file into ``{node_name: {dotted.param: value}}``.
+
+    A ``/**:`` section (every node) is returned under the key ``"**"``.
+    """
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"cannot read parameter file {path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f"cannot read parameter file {path}: {exc}") from exc
     if not isinstance(raw, dict):
@@ -95,23 +104,59 @@ def load_params(path) -> dict:
     out = {}
     for node, section in raw.items():
         node = str(node).lstrip("/")
+        if "*" in node and node != WILDCARD:
+            raise ScenarioError(f"{path}: section {node!r}: only the '/**' wildcard is supported")
         if not isinstance(section, dict) or "ros__parameters" not in section:
             raise ScenarioError(f"{path}: section {node!r} lacks 'ros__parameters'")
         flat = {}
         _flatten("", section["ros__parameters"], flat)
-        out[node] = flat
+        out.setdefault(node, {}).update(flat)
     return out
 
 
-def load_scenario(scenario="study", overrides=None) -> dict:
-    """Parameters of a scenario for every node, with ``overrides`` ``{node: {param: value}}`` applied."""
-    params = load_params(scenario_path(scenario))
+def closest(name, known) -> str:
+    """`` (did you mean 'x'?)`` for the known name closest to ``name``, or ``""``."""
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=1, cutoff=0.5)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def load_scenario(scenario="study", overrides=None, known=None) -> dict:
+    """Parameters of a scenario for every node, with ``overrides`` ``{node: {param: value}}`` applied.
+
+    ``/**`` parameters go to every node (a node's own section wins). With ``known``
+    (``{node: set of parameter names}``) every name is checked: an unknown node or parameter is a
+    ScenarioError naming it and the closest known one, and a ``/**`` parameter goes only to the
+    nodes that have it (one that no node has is an error).
+    """
+    path = scenario_path(scenario)
+    params = load_params(path)
+    wild = params.pop(WILDCARD, {})
     for node in NODES:
-        if node not in params:
+        if node not in params and not wild:
             raise ScenarioError(f"scenario {scenario!r} has no section for node {node!r}")
+    if known is not None:
+        _check_names(params, known, f"{path}: ")
+        for key in wild:
+            if not any(key in names for names in known.values()):
+                every = sorted(set().union(*known.values()))
+                raise ScenarioError(f"{path}: section '/**': no node has a parameter {key!r}{closest(key, every)}")
+        _check_names(overrides or {}, known, "")
+    for node in NODES:
+        own = params.get(node, {})
+        shared = {k: v for k, v in wild.items() if known is None or k in known.get(node, ())}
+        params[node] = {**shared, **own}
     for node, values in (overrides or {}).items():
         params.setdefault(node, {}).update(values)
     return params
+
+
+def _check_names(params: dict, known: dict, where: str):
+    for node, values in params.items():
+        if node not in known:
+            raise ScenarioError(f"{where}unknown node {node!r}{closest(node, known)}; the nodes are {', '.join(known)}")
+        for key in values:
+            if key not in known[node]:
+                raise ScenarioError(f"{where}{node} has no parameter {key!r}{closest(key, known[node])}")
 
 
 def _get(p, key, section):

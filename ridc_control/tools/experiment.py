@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import shutil
@@ -31,7 +32,7 @@ import numpy as np
 import yaml
 
 from ..metrics import run_metrics
-from ..scenario import ScenarioError, build_trajectory, load_scenario
+from ..scenario import NODES, ScenarioError, build_trajectory, closest, load_scenario
 
 __all__ = ["ExperimentConfig", "ExperimentError", "run_experiment", "resolve_executable", "main",
            "parse_schedule", "ros_environment"]
@@ -41,6 +42,37 @@ SUITE = (("plant", "plant_node"), ("trajectory", "trajectory_node"), ("controlle
 
 class ExperimentError(RuntimeError):
     """The experiment could not run or a node failed; the message says which and why."""
+
+
+# what a terminal, a shell or a service manager sends to stop a program: each stops the suite
+STOP_SIGNALS = (signal.SIGHUP, signal.SIGINT, signal.SIGTERM, signal.SIGQUIT)
+LAUNCHER_ENV = "RIDC_LAUNCHER_PID"   # base_node.watch_launcher reads it
+
+
+# parameters the launcher sets itself (from its options), so that the nodes agree on them
+LAUNCHER_SET = {"plant": ("mode", "dt", "duration", "autostart", "expect_subscribers", "pause_at", "epoch"),
+                "controller": ("mode", "dt", "law"), "trajectory": ("mode", "dt", "epoch")}
+_OPTION_FOR = {"mode": "--mode", "dt": "--rate", "duration": "--duration", "law": "--law"}
+
+
+def _launcher_set(option, node, name):
+    if name in LAUNCHER_SET.get(node, ()):
+        use = _OPTION_FOR.get(name)
+        raise ExperimentError(f"{option} {node}.{name}: the launcher sets {name}" + (f"; use {use}" if use else ""))
+
+
+class ExperimentInterrupted(ExperimentError):
+    """A stop signal ended the run; ``exit_code`` = 128 + the signal number (shell convention)."""
+
+    def __init__(self, signum, bag=None):
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+        name = signal.Signals(self.signum).name
+        what = f"{name}, Ctrl-C" if self.signum == signal.SIGINT else name
+        msg = f"interrupted ({what}): all nodes stopped"
+        if bag is not None:
+            msg += f"; the bag {bag} holds the run up to the stop"
+        super().__init__(msg)
 
 
 @dataclass
@@ -66,6 +98,7 @@ class ExperimentConfig:
     log_dir: str | None = None
     startup_timeout: float = 60.0
     quiet: bool = False
+    json: str | None = None            # checked before the run; written by main()
 
 
 def parse_schedule(items) -> list:
@@ -183,13 +216,20 @@ def _coerce_floats(flat: dict) -> dict:
     return out
 
 
+def _die_with_parent():
+    """In the child, before exec: SIGTERM it when the launcher dies, even by SIGKILL."""
+    import ctypes
+    ctypes.CDLL(None).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
 class _Proc:
     def __init__(self, node, exe, cmd, env, log_path):
         self.node, self.exe = node, exe
         self.log_path = log_path
         self.log = open(log_path, "wb")
         self.popen = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
+                                      stdin=subprocess.DEVNULL, start_new_session=True,
+                                      preexec_fn=_die_with_parent)
 
     def tail(self, lines=15):
         try:
@@ -308,16 +348,17 @@ class _Monitor:
             self.node.destroy_client(client)
 
     def set_parameters(self, node, values: dict):
-        """Set parameters through ``/<node>/set_parameters`` (what ``ros2 param set`` does).
+        """Set parameters through ``/<node>/set_parameters_atomically``: the node validates
+        them as one change, all accepted or none (``ros2 param set`` sets one at a time).
 
         Values are coerced to the type the node reports for the parameter. Returns
-        ``{name: (successful, reason)}``.
+        ``(successful, reason)``.
         """
-        from rcl_interfaces.srv import GetParameters, SetParameters
+        from rcl_interfaces.srv import GetParameters, SetParametersAtomically
         from rclpy.parameter import Parameter, parameter_value_to_python
         names = list(values)
         current = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=names))
-        req = SetParameters.Request()
+        req = SetParametersAtomically.Request()
         for name, cur in zip(names, current.values):
             value = values[name]
             old = parameter_value_to_python(cur) if cur.type else None
@@ -327,12 +368,136 @@ class _Monitor:
                 if all(isinstance(x, float) for x in old):
                     value = [float(x) for x in value]
             req.parameters.append(Parameter(name, value=value).to_parameter_msg())
-        res = self.call(SetParameters, f"/{node}/set_parameters", req)
-        return {n: (r.successful, r.reason) for n, r in zip(names, res.results)}
+        res = self.call(SetParametersAtomically, f"/{node}/set_parameters_atomically", req)
+        return res.result.successful, res.result.reason
 
     def close(self):
         self.node.destroy_node()
         self.rclpy.try_shutdown()
+
+
+def _finite_positive(value, what, unit):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise ExperimentError(f"{what} must be a finite number > 0 {unit}, got {value!r}")
+    return v
+
+
+def prepare_run(cfg: ExperimentConfig):
+    """Every setting of a run checked as the nodes will check it, before anything starts.
+
+    Returns ``(params {node: {name: value}} to start the nodes with, the scheduled changes
+    after t = 0, dt)``. Raises ExperimentError / ScenarioError naming what is wrong: an unknown
+    node or parameter (with the closest known name), a value the node would refuse at start-up,
+    a scheduled change of an unknown or read-only parameter, at a time the run does not reach,
+    or that makes a set the node would refuse. A change at t = 0 is part of the start values.
+    """
+    from .suite_params import known_parameters, node_specs, validate_node_params
+    if cfg.mode not in ("lockstep", "realtime"):
+        raise ExperimentError(f"--mode must be lockstep or realtime, got {cfg.mode!r}")
+    duration = _finite_positive(cfg.duration, "--duration", "s")
+    if cfg.rate is not None:
+        _finite_positive(cfg.rate, "--rate", "Hz")
+    specs = node_specs()
+    known = known_parameters()
+    for s in cfg.sets:
+        if s.node not in known:
+            raise ExperimentError(f"--set {s.time:g}:{s.node}.{s.param}: no node {s.node!r}"
+                                  f"{closest(s.node, known)}; the nodes are {', '.join(known)}")
+        if s.param not in known[s.node]:
+            raise ExperimentError(f"--set {s.time:g}:{s.node}.{s.param}: /{s.node} has no parameter "
+                                  f"{s.param!r}{closest(s.param, known[s.node])}")
+        if s.time >= duration:
+            raise ExperimentError(f"--set {s.time:g}:{s.node}.{s.param}: t = {s.time:g} s is not within the run "
+                                  f"(--duration {duration:g} s)")
+        if s.time == 0 and (s.node, s.param) != ("controller", "law"):
+            _launcher_set(f"--set {s.time:g}:", s.node, s.param)
+        if specs[s.node][s.param].read_only:
+            raise ExperimentError(f"--set {s.time:g}:{s.node}.{s.param}: {s.param} is read-only (fixed at start-up); "
+                                  f"use --param {s.node}.{s.param}=VALUE")
+    for node, values in (cfg.overrides or {}).items():
+        for name in values:
+            if node not in known:
+                raise ExperimentError(f"--param {node}.{name}: no node {node!r}{closest(node, known)}; "
+                                      f"the nodes are {', '.join(known)}")
+            if name not in known[node]:
+                raise ExperimentError(f"--param {node}.{name}: /{node} has no parameter {name!r}"
+                                      f"{closest(name, known[node])}")
+            _launcher_set("--param", node, name)
+    params = load_scenario(cfg.scenario, cfg.overrides, known=known)
+    dt = 1.0 / float(cfg.rate) if cfg.rate is not None else float(params["plant"].get("dt", 1e-3))
+    params["plant"].update(mode=cfg.mode, dt=dt, duration=duration, autostart=False, expect_subscribers=2)
+    params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
+    params["trajectory"].update(mode=cfg.mode, dt=dt)
+    for s in cfg.sets:
+        if s.time == 0:   # "from the start": part of the start values
+            params[s.node][s.param] = s.value
+    sets = [s for s in cfg.sets if s.time > 0]
+    if cfg.mode == "lockstep":
+        params["plant"]["pause_at"] = sorted({float(s.time) for s in sets}) or [-1.0]
+    for node in NODES:
+        values = {k: v for k, v in params[node].items() if k in known[node]}
+        try:
+            params[node].update(validate_node_params(node, values))
+        except ScenarioError as exc:
+            if cfg.rate is not None and "dt " in str(exc):
+                raise ExperimentError(f"--rate {cfg.rate:g} Hz (dt = {dt:g} s) is out of range: {exc}") from None
+            if "duration" in str(exc):
+                raise ExperimentError(f"--duration {duration:g} s is out of range: {exc}") from None
+            raise
+    # the whole schedule, as the nodes will see it: each time's changes together
+    current = {node: dict(params[node]) for node in NODES}
+    for t in sorted({s.time for s in sets}):
+        changed = {}
+        for s in sets:
+            if s.time == t:
+                changed.setdefault(s.node, {})[s.param] = s.value
+        for node, values in changed.items():
+            current[node].update(values)
+            try:
+                current[node].update(validate_node_params(
+                    node, {k: v for k, v in current[node].items() if k in known[node]}))
+            except ScenarioError as exc:
+                names = ", ".join(f"{node}.{k}" for k in values)
+                raise ExperimentError(f"--set at t = {t:g} s ({names}) would be refused: {exc}") from None
+    return params, sets, dt
+
+
+def _writable_dir(path: Path, what: str):
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ExperimentError(f"{what} {path}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise ExperimentError(f"{what} {path}: not writable")
+
+
+def check_outputs(cfg: ExperimentConfig):
+    """Check that every output can be written before the run starts (a run's figures must not
+    be lost to a bad path after it). Returns (bag directory or None, log directory)."""
+    bag = None
+    if cfg.record:
+        bag = Path(cfg.bag or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_{cfg.law}")
+        if bag.exists():
+            raise ExperimentError(f"bag {bag} already exists; choose another --bag")
+        _writable_dir(bag.parent, "--bag: the parent directory")
+    if cfg.json is not None:
+        out = Path(cfg.json)
+        if out.is_dir():
+            raise ExperimentError(f"--json {out} is a directory")
+        if not out.parent.is_dir():
+            raise ExperimentError(f"--json {out}: the directory {out.parent} does not exist")
+        if not os.access(out if out.exists() else out.parent, os.W_OK):
+            raise ExperimentError(f"--json {out}: not writable")
+    if cfg.log_dir:
+        log_dir = Path(cfg.log_dir)
+        _writable_dir(log_dir, "--log-dir")
+    else:
+        log_dir = Path(tempfile.mkdtemp(prefix="ridc-experiment-"))
+    return bag, log_dir
 
 
 def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
@@ -340,32 +505,13 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
 
     Raises ExperimentError naming the failed node. No process outlives this call.
     """
-    if cfg.mode not in ("lockstep", "realtime"):
-        raise ExperimentError(f"--mode must be lockstep or realtime, got {cfg.mode!r}")
-    if not cfg.duration > 0:
-        raise ExperimentError(f"--duration must be > 0 s, got {cfg.duration!r}")
-    params = load_scenario(cfg.scenario, cfg.overrides)
-    dt = 1.0 / cfg.rate if cfg.rate else float(params["plant"].get("dt", 1e-3))
-    trajectory = build_trajectory(params["trajectory"])  # validate before starting anything
-    pause_times = [s.time for s in cfg.sets] if cfg.mode == "lockstep" else []
+    params, sets, dt = prepare_run(cfg)
+    trajectory = build_trajectory(params["trajectory"])
     collect = not cfg.record
-    # matched /joint_states readers before the start: controller + recorder or launcher
-    params["plant"].update(mode=cfg.mode, dt=dt, duration=float(cfg.duration), autostart=False,
-                           expect_subscribers=2, pause_at=[float(t) for t in pause_times] or [-1.0])
-    params["controller"].update(mode=cfg.mode, dt=dt, law=cfg.law)
-    params["trajectory"].update(mode=cfg.mode, dt=dt)
     use_sim = cfg.mode == "lockstep"
-    for s in cfg.sets:
-        if s.node not in ("plant", "controller", "trajectory"):
-            raise ExperimentError(f"--set names node {s.node!r}; expected plant, controller or trajectory")
-
-    bag = None
-    if cfg.record:
-        bag = Path(cfg.bag or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}_{cfg.law}")
-        if bag.exists():
-            raise ExperimentError(f"bag {bag} already exists; choose another --bag")
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        meta = {"law": cfg.law, "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": repr(float(cfg.duration)),
+    bag, log_dir = check_outputs(cfg)
+    if bag is not None:
+        meta = {"law": params["controller"]["law"], "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": repr(float(cfg.duration)),
                 "dt": repr(dt), "steady_start": repr(trajectory.period or 0.0),
                 "trajectory": params["trajectory"]["trajectory"], "integrator": str(params["plant"].get("integrator")),
                 "substeps": str(params["plant"].get("substeps")),
@@ -376,8 +522,6 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     env = ros_environment(cfg.domain_id)
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
         os.environ[key] = env[key]
-    log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix="ridc-experiment-"))
-    log_dir.mkdir(parents=True, exist_ok=True)
     params_file = log_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(
         {node: {"ros__parameters": _nest(_coerce_floats(values)) if node != "recorder" else values}
@@ -386,13 +530,15 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
 
     procs: list[_Proc] = []
     monitor = None
-    interrupted = {"flag": False}
+    interrupted = {"flag": False, "signal": None}
     old_handlers = {}
 
     def on_signal(signum, frame):
         interrupted["flag"] = True
-    for sig in (signal.SIGINT, signal.SIGTERM):
+        interrupted["signal"] = interrupted["signal"] or signum
+    for sig in STOP_SIGNALS:
         old_handlers[sig] = signal.signal(sig, on_signal)
+    env[LAUNCHER_ENV] = str(os.getpid())   # the nodes end by themselves if this process is gone
 
     def check_children(phase):
         for p in procs:
@@ -400,7 +546,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
             if code is not None:
                 raise ExperimentError(f"{p.node} ({p.exe}) exited with status {code} during {phase}:\n{p.tail()}")
 
-    summary = {"law": cfg.law, "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": float(cfg.duration),
+    summary = {"law": params["controller"]["law"], "scenario": str(cfg.scenario), "mode": cfg.mode, "duration": float(cfg.duration),
                "dt": dt, "trajectory": params["trajectory"]["trajectory"], "domain_id": int(env["ROS_DOMAIN_ID"]),
                "log_dir": str(log_dir)}
     try:
@@ -439,28 +585,34 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                 if cfg.mode == "realtime":  # one time origin for the plant and the trajectory
                     epoch = time.time() + 0.5
                     for node in ("trajectory", "plant"):
-                        bad = {k: r for k, (ok, r) in monitor.set_parameters(node, {"epoch": epoch}).items() if not ok}
-                        if bad:
-                            raise ExperimentError(f"/{node} refused the epoch: {bad}")
+                        ok, reason = monitor.set_parameters(node, {"epoch": epoch})
+                        if not ok:
+                            raise ExperimentError(f"/{node} refused the epoch: {reason}")
                 res = monitor.call(Trigger, "/plant/start", Trigger.Request())
                 started = res.success
                 if not started:
                     time.sleep(0.05)
         t_start = time.monotonic()
         # 2. run
-        pending = list(cfg.sets)
+        pending = list(sets)
+        applied = summary["schedule"] = []
         last_progress = 0.0
+        last_step = 0.0
         while True:
             if interrupted["flag"]:
                 raise KeyboardInterrupt
             check_children("the run")
             monitor.spin(0.02)
             st = monitor.status or {}
+            if st.get("step", 0) < last_step:
+                raise ExperimentError(f"the plant was reset during the run (step {last_step:g} -> {st['step']:g}): "
+                                      "the run is void; all nodes stopped")
+            last_step = st.get("step", last_step)
             if cfg.mode == "lockstep" and st.get("paused") and pending:
                 t_now = st["step"] * dt
                 due = [s for s in pending if s.time <= t_now + 1e-9]
                 pending = [s for s in pending if s.time > t_now + 1e-9]
-                _apply_sets(monitor, due, cfg.quiet)
+                applied += _apply_sets(monitor, due, cfg.quiet, t_now)
                 monitor.status["paused"] = 0.0
                 res = monitor.call(Trigger, "/plant/start", Trigger.Request())
                 if not res.success:
@@ -470,7 +622,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
                 due = [s for s in pending if s.time <= t_now]
                 pending = [s for s in pending if s.time > t_now]
                 if due:
-                    _apply_sets(monitor, due, cfg.quiet)
+                    applied += _apply_sets(monitor, due, cfg.quiet, t_now)
             if st.get("done"):
                 break
             if progress is not None and time.monotonic() - last_progress > 0.5 and st:
@@ -491,7 +643,10 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
             summary.update(_loop_stats(monitor))
     except KeyboardInterrupt:
         summary["interrupted"] = True
-        raise ExperimentError("interrupted (Ctrl-C): all nodes stopped")
+        signum = interrupted["signal"] or signal.SIGINT
+        interrupted_error = ExperimentInterrupted(signum, bag)
+    else:
+        interrupted_error = None
     finally:
         codes = {}
         for p in reversed(procs):
@@ -501,6 +656,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
             monitor.close()
         for sig, handler in old_handlers.items():
             signal.signal(sig, handler)
+    if interrupted_error is not None:
+        raise interrupted_error
     if bag is not None:
         summary["bag"] = str(bag)
         failed = {n: c for n, c in summary["exit_codes"].items() if c not in (0, None)}
@@ -556,17 +713,23 @@ def _matched(monitor, need) -> bool:
     return True
 
 
-def _apply_sets(monitor, due, quiet):
+def _apply_sets(monitor, due, quiet, t_now) -> list:
+    """Apply the scheduled changes ``due``, one atomic set per node (validated together, so that
+    e.g. ``hinf.r`` and ``hinf.rho2`` may change at once). Returns one record per node:
+    ``{"t", "node", "values", "successful", "reason"}``."""
     by_node: dict = {}
     for s in due:
         by_node.setdefault(s.node, {})[s.param] = s.value
+    out = []
     for node, values in by_node.items():
-        results = monitor.set_parameters(node, values)
-        for name, (ok, reason) in results.items():
-            if not ok:
-                print(f"ridc-experiment: /{node} rejected {name}={values[name]!r}: {reason}", file=sys.stderr)
-            elif not quiet:
-                print(f"ridc-experiment: set /{node} {name} = {values[name]!r}", file=sys.stderr)
+        ok, reason = monitor.set_parameters(node, values)
+        text = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+        if not ok:
+            print(f"ridc-experiment: /{node} rejected {text}: {reason}", file=sys.stderr)
+        elif not quiet:
+            print(f"ridc-experiment: set /{node} {text}", file=sys.stderr)
+        out.append({"t": t_now, "node": node, "values": values, "successful": bool(ok), "reason": reason})
+    return out
 
 
 def _metrics_from_samples(monitor, trajectory, summary) -> dict:
@@ -624,7 +787,7 @@ def main(argv=None):
         cfg = ExperimentConfig(law=args.law, scenario=args.scenario, mode=args.mode, duration=args.duration,
                                rate=args.rate, sets=parse_schedule(args.sets), overrides=parse_overrides(args.params),
                                record=not args.no_record, bag=args.bag, domain_id=args.domain_id,
-                               log_dir=args.log_dir)
+                               log_dir=args.log_dir, json=args.json)
         tty = sys.stderr.isatty()
         marks = {"next": 0.25}
 
@@ -639,11 +802,13 @@ def main(argv=None):
         if tty:
             sys.stderr.write("\r" + " " * 40 + "\r")
     except (ExperimentError, ScenarioError, ValueError) as exc:
-        print(f"ridc-experiment: {exc}", file=sys.stderr)
-        return 130 if "interrupted" in str(exc) else 1
+        try:
+            print(f"ridc-experiment: {exc}", file=sys.stderr)
+        except OSError:  # the terminal is gone (SIGHUP): the exit status still says why
+            pass
+        return getattr(exc, "exit_code", 1)
     summary.pop("arrays", None)
-    if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2))
+    # the figures first: an output that fails must not lose them
     print(f"law {summary['law']}  scenario {summary['scenario']}  mode {summary['mode']}  "
           f"{summary['duration']:g} s at dt = {summary['dt'] * 1e3:g} ms")
     for key in ("E_p", "E_v", "E_p_steady", "E_v_steady", "tau_rms", "tau_max"):
@@ -653,7 +818,21 @@ def main(argv=None):
                 "latency_p50_us", "latency_p99_us", "dropped_commands"):
         if summary.get(key) is not None:
             print(f"  {key:<16} {summary[key]:.6g}")
+    if args.json:
+        try:
+            Path(args.json).write_text(json.dumps(summary, indent=2, default=_json_default))
+        except OSError as exc:
+            print(f"ridc-experiment: cannot write --json {args.json}: {exc.strerror or exc}", file=sys.stderr)
+            return 1
     return 0
+
+
+def _json_default(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)
 
 
 if __name__ == "__main__":

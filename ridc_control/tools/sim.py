@@ -48,6 +48,16 @@ def parse_overrides(items) -> dict:
     return out
 
 
+def _known_parameters():
+    """The nodes' parameter names (so that a typo in a scenario file is an error), or None
+    where the nodes' ROS packages are not importable (the check is then skipped)."""
+    try:
+        from .suite_params import known_parameters
+    except ImportError:
+        return None
+    return known_parameters()
+
+
 def _progress_printer(label):
     if not sys.stderr.isatty():
         return None
@@ -77,7 +87,7 @@ def run_one(law="ffc", scenario="study", trajectory=None, duration=None, integra
         ov.setdefault("plant", {})["substeps"] = int(substeps)
     if trajectory is not None:
         ov.setdefault("trajectory", {})["trajectory"] = trajectory
-    params = load_scenario(scenario, ov)
+    params = load_scenario(scenario, ov, known=_known_parameters())
     pp, pc, pt = params["plant"], params["controller"], params["trajectory"]
     duration = float(duration if duration is not None else pp.get("duration", 20.0))
     dt = float(pp.get("dt", 1e-3))
