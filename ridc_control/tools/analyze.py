@@ -131,6 +131,18 @@ def pair_samples(a_ns, q, qd, eff, d_ns, q_des, qd_des, mode) -> dict:
             "t_tau": t[:-1], "ia": ia, "id": id_, "pairing": how}
 
 
+EXPECTED_TYPES = {"actual": "sensor_msgs/msg/JointState", "desired": "trajectory_msgs/msg/JointTrajectory"}
+
+
+def _check_type(bag, topic, expected):
+    """AnalysisError unless ``topic`` holds CDR messages of the type ``expected``."""
+    t = bag[topic]
+    if t.type != expected or "stamp_ns" not in t:
+        got = t.type or "no ROS 2 schema"
+        how = "" if "stamp_ns" in t else " (its messages do not decode as CDR)"
+        raise AnalysisError(f"bag {bag.path}: topic {topic} has type {got}{how}, expected {expected}")
+
+
 def load_run(path, name=None) -> Run:
     """Read a bag and pair its desired and actual samples (AnalysisError / BagError)."""
     bag = load_bag(path, topics=list(TOPICS.values()))   # problems are issued as BagWarning
@@ -140,6 +152,8 @@ def load_run(path, name=None) -> Run:
         if TOPICS[key] not in bag or bag[TOPICS[key]].count == 0:
             raise AnalysisError(f"bag {bag.path} has no {TOPICS[key]} messages: nothing to analyse")
     js, des = bag[TOPICS["actual"]], bag[TOPICS["desired"]]
+    for key in ("actual", "desired"):
+        _check_type(bag, TOPICS[key], EXPECTED_TYPES[key])
     a_ns = js["stamp_ns"]
     d_ns = des["stamp_ns"]
     ao, do = np.argsort(a_ns, kind="stable"), np.argsort(d_ns, kind="stable")
@@ -437,6 +451,16 @@ def build_parser():
 
 
 def main(argv=None):
+    try:
+        return _main(argv)
+    except BrokenPipeError:  # e.g. ``ridc-analyze bag | head -3``: the reader is gone, say nothing
+        import os
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())   # so that the interpreter's final flush is quiet
+        return 141   # 128 + SIGPIPE, as a program killed by it
+
+
+def _main(argv=None):
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
