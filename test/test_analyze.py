@@ -125,3 +125,32 @@ def test_truncated_bag_is_analysed_with_a_warning(runs, tmp_path, capsys):
     assert "warning" in err and "no summary/footer" in err
     s = json.loads((tmp_path / "c.json").read_text())
     assert s["bag_complete"] is False and 1000 < s["samples"] < 8001
+
+
+def test_topic_of_another_type_is_named_with_the_expected_type(tmp_path, capsys):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    w = bh.BagWriter(tmp_path / "strings")
+    cid = w.add_topic("/joint_states", "std_msgs/msg/String")
+    did = w.add_topic("/desired_state", "trajectory_msgs/msg/JointTrajectory")
+    for k in range(3):
+        w.write(cid, serialize_message(String(data=f"s{k}")), k * 1_000_000)
+        w.write(did, bh.desired(k * 1_000_000, [0, 0], [0, 0], [0, 0]), k * 1_000_000)
+    w.close()
+    assert main([str(tmp_path / "strings")]) == 1
+    err = capsys.readouterr().err
+    assert "/joint_states has type std_msgs/msg/String, expected sensor_msgs/msg/JointState" in err, err
+
+
+def test_closed_pipe_ends_quietly(runs):
+    exe = Path(sys.prefix) / "bin" / "ridc-analyze"
+    if not exe.exists():
+        pytest.skip(f"{exe} is not installed")
+    # a reader that closes its end at once, as `ridc-analyze bag | head -0` would
+    p = subprocess.Popen([str(exe), str(runs["ffc"][0]), str(runs["idc"][0])], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    code = p.wait(60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert code in (0, 141), (code, err)

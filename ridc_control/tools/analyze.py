@@ -137,10 +137,12 @@ EXPECTED_TYPES = {"actual": "sensor_msgs/msg/JointState", "desired": "trajectory
 def _check_type(bag, topic, expected):
     """AnalysisError unless ``topic`` holds CDR messages of the type ``expected``."""
     t = bag[topic]
-    if t.type != expected or "stamp_ns" not in t:
-        got = t.type or "no ROS 2 schema"
-        how = "" if "stamp_ns" in t else " (its messages do not decode as CDR)"
-        raise AnalysisError(f"bag {bag.path}: topic {topic} has type {got}{how}, expected {expected}")
+    if t.type != expected:
+        got = t.type or "no ROS 2 schema (not CDR-encoded?)"
+        raise AnalysisError(f"bag {bag.path}: topic {topic} has type {got}, expected {expected}")
+    if "stamp_ns" not in t:
+        raise AnalysisError(f"bag {bag.path}: topic {topic} ({expected}) does not decode as CDR; "
+                            "its header stamps cannot be read")
 
 
 def load_run(path, name=None) -> Run:
