@@ -574,6 +574,80 @@ def test_launcher_sigint_while_no_samples_arrive_exits_130(procs, tmp_path):
         f"launcher exit status {code} after SIGINT (want 130 and 'interrupted'); stderr:\n{err[-1500:]}"
 
 
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGTERM])
+def test_launcher_stop_signals_stop_the_suite_and_finish_the_bag(procs, tmp_path, sig):
+    """HUP (the terminal closed) and TERM (a service manager) stop the run as Ctrl-C does, are
+    reported by name with 128 + signum, and the bag is finished (rosbags opens it)."""
+    from rosbags.highlevel import AnyReader
+    launcher, nodes = _start_launcher(procs, tmp_path)
+    os.kill(launcher.pid, sig)
+    code = launcher.wait(60)
+    assert code is not None, f"the launcher kept running 60 s after {sig.name}"
+    err = launcher.stderr()
+    assert code == 128 + sig, f"launcher exit status {code} after {sig.name}, want {128 + sig}:\n{err}"
+    assert f"interrupted ({sig.name})" in err, err
+    assert not node_processes(procs.domain), "processes of the run remain after the launcher exited"
+    with AnyReader([tmp_path / "bag"]) as reader:
+        assert reader.message_count > 1000, reader.message_count
+
+
+def test_nodes_end_by_themselves_when_the_launcher_is_killed(procs, tmp_path):
+    """SIGKILL leaves the launcher no chance to stop anything: the nodes notice (parent death
+    signal, or the launcher's pid gone) and stop as on SIGTERM; the recorder finishes its bag."""
+    from ridc_control.bag import load_bag
+    launcher, nodes = _start_launcher(procs, tmp_path)
+    os.kill(launcher.pid, signal.SIGKILL)
+    assert launcher.wait(10) == -signal.SIGKILL
+    end = time.monotonic() + 15.0   # a few seconds at most; generous for a loaded machine
+    while node_processes(procs.domain) and time.monotonic() < end:
+        time.sleep(0.1)
+    left = node_processes(procs.domain)
+    assert not left, f"nodes still running 15 s after their launcher was SIGKILLed: {left}"
+    bag = load_bag(tmp_path / "bag", warn=False)
+    assert bag.complete, bag.problems
+
+
+def test_scheduled_changes_of_one_node_apply_atomically(node_env, tmp_path):
+    """hinf.r = [2, 2] is infeasible with rho2 = 1 and feasible with rho2 = 4: set one at a time,
+    the first is refused; set together (SetParametersAtomically) both are accepted."""
+    from ridc_control.tools.experiment import parse_schedule
+    s = _experiment(node_env, tmp_path, "atomic", law="ffc", duration=1.0,
+                    sets=parse_schedule(["0.5:controller.hinf.r=[2,2]", "0.5:controller.hinf.rho2=4"]))
+    assert s["schedule"] == [{"t": 0.5, "node": "controller", "values": {"hinf.r": [2, 2], "hinf.rho2": 4},
+                              "successful": True, "reason": ""}], s["schedule"]
+
+
+def test_plant_refuses_a_reset_during_a_started_run(procs, ros, tmp_path):
+    """A launcher waits for the run it started through ~/start to end: a reset would leave it
+    waiting for ever, so the plant refuses it with the reason while such a run is going."""
+    params = write_params(tmp_path / "params.yaml", {"plant": {
+        "autostart": False, "expect_subscribers": 0, "command_timeout": 60.0, "duration": 0.0}})
+    plant = procs.node("plant_node", params)
+    assert plant.wait_for_output(r"plant ready", 60.0), plant.text()
+    assert ros.trigger("/plant/start").success
+    res = ros.trigger("/plant/reset")
+    assert not res.success and "refused: a run started by ~/start is in progress" in res.message, res.message
+    assert plant.popen.poll() is None, plant.text()
+
+
+def test_plant_overflow_ends_with_the_divergence_message(procs, ros, tmp_path):
+    """1e300 N m with no torque limit: the default moreau plant stops with 'plant diverged'
+    (as rk4 does), not with a traceback."""
+    from std_msgs.msg import Float64MultiArray
+    plant = procs.node("plant_node", None, "-p", "mode:=realtime", "-p", "expect_subscribers:=0",
+                       "-p", "torque_limit:=[0.0,0.0]")
+    pub = ros.publisher("/effort_controller/commands", Float64MultiArray)
+    assert ros.spin_until(lambda: pub.get_subscription_count() >= 1, 60.0, [plant]), plant.text()
+    end = time.monotonic() + 30.0
+    while plant.popen.poll() is None and time.monotonic() < end:
+        pub.publish(Float64MultiArray(data=[1.0e300, -1.0e300]))
+        ros.spin_for(0.05)
+    code = plant.wait(10)
+    text = plant.text()
+    assert code == 1, f"plant exit status {code}:\n{text}"
+    assert "plant diverged at t = " in text and "non-finite state" in text and "Traceback" not in text, text
+
+
 # --- 7. executables resolve as ros2 run resolves them --------------------------------------------
 
 def test_executables_resolve_and_start_like_ros2_run(procs, monkeypatch):
