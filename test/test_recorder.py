@@ -244,3 +244,61 @@ def test_bad_parameters_exit_without_traceback(tmp_path, recorders):
     assert (tmp_path / "taken" / "metadata.yaml").read_text() == "x"
     assert bad_json.proc.wait(timeout=30) == 2
     assert "not valid JSON" in bad_json.text() and "Traceback" not in bad_json.text()
+
+
+def test_a_killed_recorders_bag_is_recovered_without_loss(tmp_path, recorders, ros_env):
+    """SIGKILL mid-stream, then ``ridc-bag recover``: rosbags and mcap's indexed reader (which
+    need the summary) open the bag, with every message load_bag read before the repair."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    from ridc_control.tools.bag_cli import main as bag_main
+    rec = Recorder(tmp_path, ros_env, tmp_path / "k", metadata_json='{"law": "fbc"}', flush_period=0.2)
+    recorders.append(rec)
+    rec.wait_ready()
+    pub = subprocess.Popen([sys.executable, str(PUBLISHER), "--steps", "4000", "--rate", "1000",
+                            "--wait-subscribers", "1"], env=ros_env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        mcap = tmp_path / "k" / "k_0.mcap"
+        while mcap.stat().st_size < 200_000:   # a few flushes in: mid-stream
+            assert time.monotonic() < deadline and pub.poll() is None, rec.text()
+            time.sleep(0.05)
+        rec.stop(signal.SIGKILL)
+    finally:
+        pub.kill()
+        pub.wait(10)
+    with pytest.warns(BagWarning, match="no summary/footer"):
+        before = load_bag(tmp_path / "k")
+    counts = {t: before[t].count for t in before}
+    assert counts["/joint_states"] > 100, counts
+    with pytest.raises(Exception):   # what the issue reports: summary-based readers refuse it
+        with AnyReader([tmp_path / "k"]) as reader:
+            pass
+
+    assert bag_main(["recover", str(tmp_path / "k")]) == 0
+    after = load_bag(tmp_path / "k")
+    assert after.complete and not after.problems, after.problems
+    assert {t: after[t].count for t in after} == counts
+    assert after.metadata == {"law": "fbc"}
+    for t in counts:
+        np.testing.assert_array_equal(after[t]["log_time_ns"], before[t]["log_time_ns"])
+    np.testing.assert_array_equal(after["/joint_states"]["position"], before["/joint_states"]["position"])
+    with AnyReader([tmp_path / "k"]) as reader:
+        got = {}
+        for conn, _t, _raw in reader.messages():
+            got[conn.topic] = got.get(conn.topic, 0) + 1
+    assert got == {t: n for t, n in counts.items() if n}
+    with open(tmp_path / "k" / "k_0.mcap", "rb") as fh:
+        r = make_reader(fh)
+        summary = r.get_summary()
+        assert summary.statistics.message_count == sum(counts.values()) and summary.chunk_indexes
+        indexed = {}
+        for _schema, channel, _msg in r.iter_messages():
+            indexed[channel.topic] = indexed.get(channel.topic, 0) + 1
+    assert indexed == got
+    info = yaml.safe_load((tmp_path / "k" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["message_count"] == sum(counts.values())
+    assert {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]} == counts
+    assert (tmp_path / "k" / "k_0.mcap.orig").exists()
+    assert bag_main(["recover", str(tmp_path / "k")]) == 0   # complete now: nothing to do
