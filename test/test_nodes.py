@@ -617,6 +617,28 @@ def test_scheduled_changes_of_one_node_apply_atomically(node_env, tmp_path):
                               "successful": True, "reason": ""}], s["schedule"]
 
 
+def test_parameter_services_take_ints_and_atomic_sets(procs, ros):
+    """Through the parameter services: an int list where doubles are declared is taken
+    (``ros2 param set /controller kp '[150, 150]'``); hinf.r = [2, 2] with rho2 = 4 is refused
+    by SetParameters (one at a time: r first, with rho2 = 1) and accepted atomically."""
+    from rcl_interfaces.srv import SetParametersAtomically
+    from rclpy.parameter import Parameter
+    ctrl = procs.node("controller_node", None, "-p", "mode:=lockstep")
+    assert ctrl.wait_for_output(r"controller ready", 60.0), ctrl.text()
+    (res,) = ros.set_parameters("controller", {"kp": [150, 150]})
+    assert res.successful, res.reason
+    assert ros.get_parameters("controller", ["kp"])["kp"] == [150.0, 150.0]
+    r, rho2 = ros.set_parameters("controller", {"hinf.r": [2.0, 2.0], "hinf.rho2": 4.0})
+    assert not r.successful and "infeasible" in r.reason and rho2.successful
+    assert ros.get_parameters("controller", ["hinf.r"])["hinf.r"] == [0.0005, 0.0005]
+    ros.set_parameters("controller", {"hinf.rho2": 1.0})
+    req = SetParametersAtomically.Request(parameters=[Parameter("hinf.r", value=[2.0, 2.0]).to_parameter_msg(),
+                                                      Parameter("hinf.rho2", value=4.0).to_parameter_msg()])
+    res = ros.call(SetParametersAtomically, "/controller/set_parameters_atomically", req).result
+    assert res.successful, res.reason
+    assert ros.get_parameters("controller", ["hinf.r", "hinf.rho2"]) == {"hinf.r": [2.0, 2.0], "hinf.rho2": 4.0}
+
+
 def test_plant_refuses_a_reset_during_a_started_run(procs, ros, tmp_path):
     """A launcher waits for the run it started through ~/start to end: a reset would leave it
     waiting for ever, so the plant refuses it with the reason while such a run is going."""

@@ -19,7 +19,7 @@ import yaml
 
 from .mcap_writer import McapWriter
 from .reader import BagError, _scan_file, mcap_files
-from .writer import METADATA_VERSION, ROS_DISTRO, _yaml
+from .writer import _yaml, bag_info
 
 __all__ = ["recover_bag", "RecoveryReport"]
 
@@ -103,32 +103,6 @@ def _rewrite(src: Path, dst: Path, custom_data):
         out.flush()
         os.fsync(out.fileno())
     return topics, span, len(msgs) - dropped, problems
-
-
-def bag_info(rel_path, topics, span, custom_data, ros_distro=None) -> dict:
-    """``rosbag2_bagfile_information`` (version 9) of one MCAP file; ``topics``: (name, type, qos
-    list, type hash, count)."""
-    start, duration = (span[0], span[1] - span[0]) if span else (0, 0)
-    total = sum(t[4] for t in topics)
-    return {
-        "version": METADATA_VERSION,
-        "storage_identifier": "mcap",
-        "duration": {"nanoseconds": duration},
-        "starting_time": {"nanoseconds_since_epoch": start},
-        "message_count": total,
-        "topics_with_message_count": [
-            {"topic_metadata": {"name": name, "type": type_, "serialization_format": "cdr",
-                                "offered_qos_profiles": qos, "type_description_hash": hash_},
-             "message_count": count}
-            for name, type_, qos, hash_, count in topics],
-        "compression_format": "",
-        "compression_mode": "",
-        "relative_file_paths": [rel_path],
-        "files": [{"path": rel_path, "starting_time": {"nanoseconds_since_epoch": start},
-                   "duration": {"nanoseconds": duration}, "message_count": total}],
-        "custom_data": custom_data or None,
-        "ros_distro": ros_distro or os.environ.get("ROS_DISTRO") or ROS_DISTRO,
-    }
 
 
 def recover_bag(path, force=False, backup=True) -> RecoveryReport:

@@ -28,7 +28,7 @@ import yaml
 from .mcap_writer import McapWriter
 from .msgdefs import full_text, normalize_type, type_hash
 
-__all__ = ["BagWriter", "BagWriteError", "qos_profile", "qos_yaml", "INFINITE_NS", "ROS_DISTRO"]
+__all__ = ["BagWriter", "BagWriteError", "bag_info", "qos_profile", "qos_yaml", "INFINITE_NS", "ROS_DISTRO"]
 
 INFINITE_NS = 9_223_372_036_854_775_807  # RMW_DURATION_INFINITE
 ROS_DISTRO = "jazzy"
@@ -47,6 +47,32 @@ def _package_version() -> str:
         return version("ridc_control")
     except Exception:  # not installed: running from a source tree
         return "(source)"
+
+
+def bag_info(rel_path, topics, span, custom_data, ros_distro=None) -> dict:
+    """``rosbag2_bagfile_information`` (version 9) of one MCAP file; ``topics``: (name, type, qos
+    list, type hash, count)."""
+    start, duration = (span[0], span[1] - span[0]) if span else (0, 0)
+    total = sum(t[4] for t in topics)
+    return {
+        "version": METADATA_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": total,
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": name, "type": type_, "serialization_format": "cdr",
+                                "offered_qos_profiles": qos, "type_description_hash": hash_},
+             "message_count": count}
+            for name, type_, qos, hash_, count in topics],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": [rel_path],
+        "files": [{"path": rel_path, "starting_time": {"nanoseconds_since_epoch": start},
+                   "duration": {"nanoseconds": duration}, "message_count": total}],
+        "custom_data": custom_data or None,
+        "ros_distro": ros_distro or os.environ.get("ROS_DISTRO") or ROS_DISTRO,
+    }
 
 
 class BagWriteError(RuntimeError):
@@ -234,31 +260,9 @@ class BagWriter:
             raise BagWriteError(f"bag {self.path} is closed")
 
     def _bag_info(self) -> dict:
-        span = self._writer.time_range
-        start, duration = (span[0], span[1] - span[0]) if span else (0, 0)
         counts = self.counts
-        total = sum(counts.values())
-        rel = self.mcap_path.name
-        return {
-            "version": METADATA_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": total,
-            "topics_with_message_count": [
-                {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
-                                    "offered_qos_profiles": t.qos, "type_description_hash": t.hash},
-                 "message_count": counts[t.name]}
-                for t in self._topics.values()],
-            # chunk compression is internal to the MCAP storage: rosbag2 leaves these empty
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [rel],
-            "files": [{"path": rel, "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration}, "message_count": total}],
-            "custom_data": dict(self.metadata) or None,
-            "ros_distro": self.ros_distro,
-        }
+        topics = [(t.name, t.type, t.qos, t.hash, counts[t.name]) for t in self._topics.values()]
+        return bag_info(self.mcap_path.name, topics, self._writer.time_range, dict(self.metadata), self.ros_distro)
 
     def _write_metadata_yaml(self):
         text = _yaml({"rosbag2_bagfile_information": self._bag_info()})
