@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bag import BagError, BagWarning, load_bag
+from .pipes import quiet_on_closed_pipe
 from ..metrics import PAPER_TABLE1, run_metrics
 
 __all__ = ["AnalysisError", "Run", "load_run", "analyze_run", "analyze", "format_report",
@@ -452,17 +453,8 @@ def build_parser():
     return ap
 
 
+@quiet_on_closed_pipe
 def main(argv=None):
-    try:
-        return _main(argv)
-    except BrokenPipeError:  # e.g. ``ridc-analyze bag | head -3``: the reader is gone, say nothing
-        import os
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())   # so that the interpreter's final flush is quiet
-        return 141   # 128 + SIGPIPE, as a program killed by it
-
-
-def _main(argv=None):
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:

@@ -14,6 +14,7 @@ import argparse
 import sys
 
 from ..bag import BagError, recover_bag
+from .pipes import quiet_on_closed_pipe
 
 __all__ = ["main"]
 
@@ -28,6 +29,7 @@ def build_parser():
     return ap
 
 
+@quiet_on_closed_pipe
 def main(argv=None):
     args = build_parser().parse_args(argv)
     try:

@@ -33,6 +33,7 @@ import yaml
 
 from ..metrics import run_metrics
 from ..scenario import NODES, ScenarioError, build_trajectory, closest, load_scenario
+from .pipes import quiet_on_closed_pipe
 
 __all__ = ["ExperimentConfig", "ExperimentError", "run_experiment", "resolve_executable", "main",
            "parse_schedule", "ros_environment"]
@@ -780,6 +781,7 @@ def build_parser():
     return ap
 
 
+@quiet_on_closed_pipe
 def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
@@ -808,7 +810,24 @@ def main(argv=None):
             pass
         return getattr(exc, "exit_code", 1)
     summary.pop("arrays", None)
-    # the figures first: an output that fails must not lose them
+    # every output is tried: one that fails (a closed pipe, a full disk) must not lose the others
+    code = 0
+    try:
+        _print_summary(summary)
+    except BrokenPipeError:
+        code = 141
+    if args.json:
+        try:
+            Path(args.json).write_text(json.dumps(summary, indent=2, default=_json_default))
+        except OSError as exc:
+            print(f"ridc-experiment: cannot write --json {args.json}: {exc.strerror or exc}", file=sys.stderr)
+            code = code or 1
+    if code == 141:
+        raise BrokenPipeError   # quiet_on_closed_pipe ends quietly
+    return code
+
+
+def _print_summary(summary):
     print(f"law {summary['law']}  scenario {summary['scenario']}  mode {summary['mode']}  "
           f"{summary['duration']:g} s at dt = {summary['dt'] * 1e3:g} ms")
     for key in ("E_p", "E_v", "E_p_steady", "E_v_steady", "tau_rms", "tau_max"):
@@ -818,13 +837,7 @@ def main(argv=None):
                 "latency_p50_us", "latency_p99_us", "dropped_commands"):
         if summary.get(key) is not None:
             print(f"  {key:<16} {summary[key]:.6g}")
-    if args.json:
-        try:
-            Path(args.json).write_text(json.dumps(summary, indent=2, default=_json_default))
-        except OSError as exc:
-            print(f"ridc-experiment: cannot write --json {args.json}: {exc.strerror or exc}", file=sys.stderr)
-            return 1
-    return 0
+    sys.stdout.flush()
 
 
 def _json_default(value):

@@ -25,6 +25,7 @@ from ..scenario import (ScenarioError, build_law, build_plant, build_trajectory,
                        load_scenario)
 from ..simulation import ControllerDivergedError, simulate
 from ..trajectories import TRAJECTORIES
+from .pipes import quiet_on_closed_pipe
 
 __all__ = ["run_one", "compare", "format_table", "main", "parse_overrides"]
 
@@ -87,7 +88,12 @@ def run_one(law="ffc", scenario="study", trajectory=None, duration=None, integra
         ov.setdefault("plant", {})["substeps"] = int(substeps)
     if trajectory is not None:
         ov.setdefault("trajectory", {})["trajectory"] = trajectory
-    params = load_scenario(scenario, ov, known=_known_parameters())
+    known = _known_parameters()
+    params = load_scenario(scenario, ov, known=known)
+    if known is not None:  # the values too, as the nodes check them at start-up
+        from .suite_params import validate_node_params
+        for node in ("plant", "controller", "trajectory"):
+            params[node].update(validate_node_params(node, {k: v for k, v in params[node].items() if k in known[node]}))
     pp, pc, pt = params["plant"], params["controller"], params["trajectory"]
     duration = float(duration if duration is not None else pp.get("duration", 20.0))
     dt = float(pp.get("dt", 1e-3))
@@ -189,6 +195,7 @@ def build_parser():
     return ap
 
 
+@quiet_on_closed_pipe
 def main(argv=None):
     args = build_parser().parse_args(argv)
     kwargs = dict(trajectory=args.trajectory, duration=args.duration, integrator=args.integrator,
