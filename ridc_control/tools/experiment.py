@@ -9,8 +9,10 @@ very same executables from ``<prefix of ridc_control>/lib/ridc_control/``. Every
 a private ``ROS_DOMAIN_ID`` and localhost-only discovery. The launcher waits until the graph is
 connected, runs for ``--duration`` (simulated seconds in lockstep), applies scheduled parameter
 changes through the parameter services (in lockstep the plant pauses at that step so the
-change lands on exactly that step), and stops every process on completion, Ctrl-C or any
-node's failure. It exits non-zero when a node failed, naming it.
+change lands on exactly that step), and stops every process on completion, a stop signal
+(HUP, INT, TERM, QUIT: exit status 128 + signal) or any node's failure. It exits non-zero when a
+node failed, naming it. Every setting is checked before anything starts (:func:`prepare_run`);
+the nodes end by themselves if the launcher dies (``RIDC_LAUNCHER_PID``, parent-death signal).
 """
 from __future__ import annotations
 
