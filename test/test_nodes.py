@@ -574,9 +574,9 @@ def test_launcher_sigint_while_no_samples_arrive_exits_130(procs, tmp_path):
         f"launcher exit status {code} after SIGINT (want 130 and 'interrupted'); stderr:\n{err[-1500:]}"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGTERM])
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGTERM, signal.SIGQUIT], ids=lambda s: s.name)
 def test_launcher_stop_signals_stop_the_suite_and_finish_the_bag(procs, tmp_path, sig):
-    """HUP (the terminal closed) and TERM (a service manager) stop the run as Ctrl-C does, are
+    """HUP (the terminal closed), TERM (a service manager) and QUIT stop the run as Ctrl-C does, are
     reported by name with 128 + signum, and the bag is finished (rosbags opens it)."""
     from rosbags.highlevel import AnyReader
     launcher, nodes = _start_launcher(procs, tmp_path)

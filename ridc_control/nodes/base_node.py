@@ -75,6 +75,8 @@ class ParamSpec:
         d = self.default
         if isinstance(d, (list, tuple)):
             inner = {type(x) for x in d}
+            if not inner:
+                return "[]"   # an empty default says nothing about the element type
             return f"{inner.pop().__name__}[]" if len(inner) == 1 else "float[]"
         return type(d).__name__
 
@@ -92,7 +94,9 @@ class ParamSpec:
             return int(value)
         if kind.endswith("[]"):
             if not isinstance(value, list):
-                raise ValueError(f"{self.name} must be a list of {kind[:-2]}, got {value!r}")
+                raise ValueError(f"{self.name} must be a list of {kind[:-2] or 'values'}, got {value!r}")
+            if kind == "[]":
+                return value
             if kind == "float[]" and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
                 return [float(x) for x in value]
             if kind == "str[]" and all(isinstance(x, str) for x in value):
