@@ -92,7 +92,7 @@ def test_lockstep_plant_waits_for_the_whole_loop(procs, ros, tmp_path):
     from std_msgs.msg import Float64MultiArray
     params = write_params(tmp_path / "p.yaml", {"plant": {"duration": 0.5, "command_timeout": 1.0,
                                                            "wait_report_period": 0.5}})
-    status = ros.subscribe("/plant/status", Float64MultiArray)
+    ros.subscribe("/plant/status", Float64MultiArray)
     plant = procs.node("plant_node", params)
     ctrl = procs.node("controller_node", params, sim_time=True)
     assert plant.wait_for_output(r"waiting to start: no a trajectory node", 60.0), plant.text()
@@ -103,7 +103,7 @@ def test_lockstep_plant_waits_for_the_whole_loop(procs, ros, tmp_path):
     assert ros.spin_until(lambda: ros.records("/plant/status") and ros.records("/plant/status")[-1]["done"] == 1.0,
                           60.0, [plant, ctrl]), plant.text()[-2000:]
     assert ros.records("/plant/status")[-1]["step"] == 500.0
-    assert "0 commands dropped" in plant.text()
+    assert plant.wait_for_output(r"run complete: 500 steps, 0 commands dropped", 10.0), plant.text()[-2000:]
 
 
 def test_experiment_in_a_namespace(node_env, tmp_path):

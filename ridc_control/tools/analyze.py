@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bag import BagError, BagWarning, load_bag
+from .pipes import quiet_on_closed_pipe
 from ..metrics import PAPER_TABLE1, run_metrics
 
 __all__ = ["AnalysisError", "Run", "load_run", "analyze_run", "analyze", "format_report",
@@ -150,6 +151,20 @@ def suite_topics(namespace: str = "") -> dict:
     return {k: ns + v for k, v in TOPICS.items()}
 
 
+EXPECTED_TYPES = {"actual": "sensor_msgs/msg/JointState", "desired": "trajectory_msgs/msg/JointTrajectory"}
+
+
+def _check_type(bag, topic, expected):
+    """AnalysisError unless ``topic`` holds CDR messages of the type ``expected``."""
+    t = bag[topic]
+    if t.type != expected:
+        got = t.type or "no ROS 2 schema (not CDR-encoded?)"
+        raise AnalysisError(f"bag {bag.path}: topic {topic} has type {got}, expected {expected}")
+    if "stamp_ns" not in t:
+        raise AnalysisError(f"bag {bag.path}: topic {topic} ({expected}) does not decode as CDR; "
+                            "its header stamps cannot be read")
+
+
 def load_run(path, name=None) -> Run:
     """Read a bag and pair its desired and actual samples (AnalysisError / BagError).
 
@@ -167,6 +182,8 @@ def load_run(path, name=None) -> Run:
         if topics[key] not in bag or bag[topics[key]].count == 0:
             raise AnalysisError(f"bag {bag.path} has no {topics[key]} messages: nothing to analyse")
     js, des = bag[topics["actual"]], bag[topics["desired"]]
+    for key in ("actual", "desired"):
+        _check_type(bag, topics[key], EXPECTED_TYPES[key])
     a_ns = js["stamp_ns"]
     d_ns = des["stamp_ns"]
     ao, do = np.argsort(a_ns, kind="stable"), np.argsort(d_ns, kind="stable")
@@ -477,6 +494,7 @@ def build_parser():
     return ap
 
 
+@quiet_on_closed_pipe
 def main(argv=None):
     args = build_parser().parse_args(argv)
     t0 = time.perf_counter()
