@@ -210,9 +210,9 @@ class PlantNode(SuiteNode):
     def missing_for_start(self) -> list:
         """What the loop still lacks before an autostart, as phrases; empty when it is connected.
 
-        From the ROS graph: a controller is a node that reads joint_states and publishes the
-        commands; in lockstep a trajectory node reads /clock and publishes the controller's
-        desired_state. DDS-level matches of the plant's own endpoints come on top, so the first
+        From the ROS graph, in lockstep: a controller (a node that reads joint_states and
+        publishes the commands) and a trajectory node (reads /clock, publishes the controller's
+        desired_state); in realtime: a publisher of the commands. DDS-level matches of the plant's own endpoints come on top, so the first
         state is not published before its readers can receive it."""
         state_topic, cmd_topic = self.pub_state.topic_name, self.cmd_sub.topic_name
         missing = []
@@ -220,8 +220,12 @@ class PlantNode(SuiteNode):
         def nodes(infos):
             return {(i.node_namespace, i.node_name) for i in infos}
         readers = nodes(self.get_subscriptions_info_by_topic(state_topic))
-        controllers = readers & nodes(self.get_publishers_info_by_topic(cmd_topic))
-        if not controllers or self.cmd_sub.get_publisher_count() < 1:
+        commanders = nodes(self.get_publishers_info_by_topic(cmd_topic))
+        controllers = readers & commanders
+        if self.mode == "realtime":   # holds its state until something commands it
+            if not commanders or self.cmd_sub.get_publisher_count() < 1:
+                missing.append(f"a publisher of {cmd_topic}")
+        elif not controllers or self.cmd_sub.get_publisher_count() < 1:
             missing.append(f"a controller (reading {state_topic}, publishing {cmd_topic})")
         need = self.get_parameter("expect_subscribers").value
         have = self.pub_state.get_subscription_count()
