@@ -9,11 +9,9 @@ universe of discourse (the arm starts at q = 4 rad, where every Gaussian underfl
 """
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
-from scipy.linalg.blas import dger as _dger
 
 __all__ = ["FuzzyBasis", "FuzzyParameterError", "naive_basis", "BoundEstimator"]
 
@@ -86,7 +84,7 @@ class FuzzyBasis:
             raise FuzzyParameterError(f"fuzzy input must have shape ({self.n_inputs},), got {z.shape}")
         return self._memberships(z)
 
-    def _memberships(self, z):
+    def _memberships(self, z, stable=False):
         d = np.subtract.outer(z * self._inv_scale_flat, self.centres)
         near = self._near(z)
         if not near:  # |z - c| > 1e150 would square to inf, and inf - inf is nan
@@ -94,8 +92,9 @@ class FuzzyBasis:
         d *= d
         d *= self._neg_inv_two_var
         # log-sum-exp per input: subtract the row maximum before exp. Skipped (same result to
-        # rounding) when every input lies where its nearest label's log-membership is > -145.
-        if not near:
+        # rounding) when every input lies where its nearest label's log-membership is > -145,
+        # unless ``stable``: then the arithmetic is the same wherever z lies.
+        if stable or not near:
             d -= d.max(axis=1, keepdims=True)
         np.exp(d, out=d)
         d /= d.sum(axis=1, keepdims=True)
@@ -138,9 +137,16 @@ class BoundEstimator:
 
     Storage: because xi(z) = kron(o1, o2) with o1, o2 the basis of the first and second half
     of the inputs, Theta is kept as ``scale * W`` with W of shape (M1, M2): rho is o1^T W o2,
-    the leakage multiplies ``scale`` only, and the update is one rank-1 BLAS call. This is the
+    the leakage multiplies ``scale`` only, and the update is one rank-1 step. This is the
     same arithmetic as the (M,) vector form up to rounding, at a fraction of the cost for
     M = 625. A non-uniform L falls back to the vector form.
+
+    Order of operations: no BLAS call and no pairwise (SIMD) summation touches rho or W; every
+    sum runs in a fixed sequential order (W is Fortran-ordered so that W o2 accumulates column
+    by column; o1 . (W o2) is folded into rows of n_labels). The batched simulator
+    (``ridc_control.batch``) repeats exactly these operations over a batch axis, so that a
+    sample of a batch and a single run agree to the last bit: a chaotic closed loop (ffc's
+    saturated start amplifies a 1e-16 change into 1e-3 of E_p) leaves no other way to agree.
 
     Parameters
     ----------
@@ -166,30 +172,8 @@ class BoundEstimator:
         self._half = half
         self._m1 = basis.n_labels ** half
         self._m2 = basis.n_labels ** (basis.n_inputs - half)
-        self._pair_logs = self._pair_log_matrix() if self._uniform else None
-        self._unit_scale = bool(np.all(basis.input_scale == 1.0))
-        self._split = np.array([0, self._m1])
-        self._inv_scale = [float(v) for v in basis._inv_scale_flat]
+        self._fold = (basis.n_labels, self._m1 // basis.n_labels)
         self.reset()
-
-    def _pair_log_matrix(self):
-        """G (M1 + M2, 2m + 1) with log o = G [x; x^2; 1] for the two half-bases."""
-        b = self.basis
-        m = b.n_inputs
-        k = b._inv_two_var          # 1 / (2 sigma_j^2) per label
-        c = b.centres
-        rows, offs = [], []
-        for inputs in (range(self._half), range(self._half, m)):
-            for labels in itertools.product(range(b.n_labels), repeat=len(inputs)):
-                row = np.zeros(2 * m)
-                off = 0.0
-                for i, j in zip(inputs, labels):
-                    row[i] = 2.0 * k[j] * c[j]
-                    row[m + i] = -k[j]
-                    off -= k[j] * c[j] * c[j]
-                rows.append(row)
-                offs.append(off)
-        return np.column_stack([np.array(rows), np.array(offs)])
 
     def reset(self):
         """Theta = 0."""
@@ -198,6 +182,7 @@ class BoundEstimator:
         self._W_flat = self._W.ravel(order="F")  # a view: dger updates W in place
         self._theta = np.zeros(self.basis.size)
         self._o1 = self._o2 = self._xi = None
+        self._mu = None
 
     @property
     def theta(self):
@@ -228,32 +213,19 @@ class BoundEstimator:
 
         ``z``: the m inputs, an array or a sequence of floats.
         """
-        basis = self.basis
-        if self._pair_logs is not None and basis._near(z):
-            # Both half-bases in one matrix product: log o = G [x; x^2] + g0, exact algebra of
-            # -(x - c)^2 / (2 sigma^2) summed over the inputs of each half (no under/overflow
-            # inside the safe range, where the nearest label is within 17 sigma).
-            x = list(z) if self._unit_scale else [zi * si for zi, si in zip(z, self._inv_scale)]
-            x += [xi * xi for xi in x]
-            x.append(1.0)  # the constant column of G carries g0
-            o = np.exp(self._pair_logs @ x)
-            s1, s2 = np.add.reduceat(o, self._split)
-            o1, o2 = o[:self._m1], o[self._m1:]
-            norm = float(s1 * s2)
-        else:
-            mu = basis._memberships(np.asarray(z, dtype=float))
-            h = self._half
-            o1 = mu[0]
-            for row in mu[1:h]:
-                o1 = np.multiply.outer(o1, row).ravel()
-            o2 = mu[h]
-            for row in mu[h + 1:]:
-                o2 = np.multiply.outer(o2, row).ravel()
-            norm = 1.0
+        mu = self.basis._memberships(np.asarray(z, dtype=float), stable=True)
+        h = self._half
+        o1 = mu[0]
+        for row in mu[1:h]:
+            o1 = np.multiply.outer(o1, row).ravel()
+        o2 = mu[h]
+        for row in mu[h + 1:]:
+            o2 = np.multiply.outer(o2, row).ravel()
         if self._uniform:
-            self._o1, self._o2, self._onorm = o1, o2, norm
-            return self._scale * float(o1 @ (self._W @ o2)) / norm
-        self._xi = (np.multiply.outer(o1, o2).ravel() if h else o2) / norm
+            self._o1, self._o2 = o1, o2
+            v = (self._W * o2).sum(axis=1)  # Fortran-ordered W: sequential over the columns
+            return self._scale * float((o1 * v).reshape(self._fold).sum(axis=0).sum())
+        self._xi = np.multiply.outer(o1, o2).ravel() if h else o2
         return float(self._theta @ self._xi)
 
     def update(self, s_norm):
@@ -264,6 +236,6 @@ class BoundEstimator:
             if abs(self._scale) < 1e-150:  # renormalise long before underflow
                 self._W *= self._scale
                 self._scale = 1.0
-            _dger(g * self.L[0] / (self._scale * self._onorm), self._o1, self._o2, a=self._W, overwrite_a=1)
+            self._W += np.multiply.outer(self._o1, (g * self.L[0] / self._scale) * self._o2)
         else:
             self._theta = self._decay * self._theta + g * self.L * self._xi

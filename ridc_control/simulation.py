@@ -3,7 +3,8 @@
 Step k (t_k = k * dt, from integer nanoseconds like a ROS stamp): sample q_d(t_k), compute
 tau_k from (q_k, q'_k) with Theta_k, update Theta, hold tau_k over [t_k, t_k+1) on the plant.
 Samples k = 0..N are logged (N = duration / dt); tau[k] is the torque applied after sample k
-(the last row has none and is NaN).
+(the last row has none and is NaN); theta_norm[k] and rho[k] are ||Theta^|| and rho of the step
+that produced sample k (0 for k = 0, before the first step).
 """
 from __future__ import annotations
 
@@ -48,6 +49,7 @@ class SimResult:
     tau: np.ndarray
     theta_norm: np.ndarray
     info: dict = field(default_factory=dict)
+    rho: np.ndarray | None = None   # (N+1,) estimated bound rho [rad/s^2], as theta_norm
 
     def metrics(self, steady_start, window=None) -> dict:
         return run_metrics(self.t, self.q, self.qd, self.q_des, self.qd_des, self.tau[:-1],
@@ -68,6 +70,7 @@ def simulate(plant: Plant, law: ControlLaw, trajectory, q0, qd0, duration, dt, p
     # Python lists while running (appending is ~10x cheaper than writing numpy rows).
     Q, V, QD, VD, TAU = [], [], [], [], []
     TH = [0.0]
+    RHO = [0.0]
     q = np.asarray(q0, dtype=float).copy()
     v = np.asarray(qd0, dtype=float).copy()
     law_step = law.step
@@ -90,6 +93,7 @@ def simulate(plant: Plant, law: ControlLaw, trajectory, q0, qd0, duration, dt, p
                 raise ControllerDivergedError(
                     f"law {law.name} gave a non-finite torque {tau} at t = {tk:.6f} s, q = {q} rad, q' = {v} rad/s")
         TH.append(out.theta_norm)
+        RHO.append(out.rho)
         q, v, tau_applied = plant_step(q, v, tau, tk, dt)
         TAU.append(tau_applied)
         if progress is not None and k % 1000 == 0:
@@ -97,6 +101,7 @@ def simulate(plant: Plant, law: ControlLaw, trajectory, q0, qd0, duration, dt, p
     TAU.append(np.full(n, np.nan))
     Q, V, QD, VD, TAU = (np.array(a, dtype=float).reshape(n_steps + 1, n) for a in (Q, V, QD, VD, TAU))
     TH = np.array(TH)
+    RHO = np.array(RHO, dtype=float)
     wall = time.perf_counter() - wall0
     return SimResult(t, Q, V, QD, VD, TAU, TH, info={"wall_time_s": wall, "dt": dt, "steps": n_steps,
-                                                     "duration": n_steps * dt})
+                                                     "duration": n_steps * dt}, rho=RHO)

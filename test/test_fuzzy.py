@@ -151,7 +151,7 @@ def _run_against_vector_formula(basis, L, lam, dt, steps=60, seed=0, as_tuple=Fa
 @pytest.mark.parametrize("as_tuple", [False, True])
 def test_estimator_uniform_gain_matches_vector_formula(study_basis, as_tuple):
     est = _run_against_vector_formula(study_basis, 50.0, 0.5, 1e-3, as_tuple=as_tuple)
-    assert est._uniform and est._pair_logs is not None  # factored storage and pair-log path exercised
+    assert est._uniform  # the factored storage is exercised
 
 
 def test_estimator_non_uniform_gain_matches_vector_formula(study_basis):
@@ -170,7 +170,7 @@ def test_estimator_with_input_scale_and_per_label_sigma():
     basis = FuzzyBasis(4, (-1.0, -0.5, 0.0, 0.5, 1.0), sigma=(0.2, 0.25, 0.3, 0.25, 0.2),
                        input_scale=(1.0, 3.0, 0.5, 2.0))
     est = _run_against_vector_formula(basis, 30.0, 1.0, 1e-3, steps=40, seed=7)
-    assert est._pair_logs is not None
+    assert est._uniform
 
 
 def test_estimator_single_input():
