@@ -126,23 +126,23 @@ class _BatchLaw:
             self.scale[idx] = 1.0
             self.ww[idx] = 0.0
 
-    def _memberships(self, x):
-        """Normalised memberships (labels, B) of one scaled input (B,), as FuzzyBasis._memberships."""
-        d = x[None, :] - self.centres
-        np.clip(d, -1e150, 1e150, out=d)
-        d *= d
-        d *= self.neg_inv_two_var
-        d -= d.max(axis=0)
-        np.exp(d, out=d)
-        d /= d.sum(axis=0)
-        return d
-
     def _halves(self, z1, z2, z3, z4):
+        """o1, o2 (M1, B), (M2, B): the half-bases of BoundEstimator.evaluate over the batch.
+
+        The memberships are FuzzyBasis._memberships(z, stable=True) for the four inputs at once,
+        without its clip at |z - c| = 1e150 (a no-op below it; a running sample has |q'| <= 1e4).
+        """
         s = self.inv_scale
-        mu = [self._memberships(z * si) for z, si in zip((z1, z2, z3, z4), s)]
+        x = np.stack((z1 * s[0], z2 * s[1], z3 * s[2], z4 * s[3]))    # (4, B)
+        d = x[:, None, :] - self.centres[None, :, :]                   # (4, labels, B)
+        d *= d
+        d *= self.neg_inv_two_var[None, :, :]
+        d -= d.max(axis=1)[:, None, :]
+        np.exp(d, out=d)
+        d /= d.sum(axis=1)[:, None, :]
         B = self.size
-        o1 = (mu[0][:, None, :] * mu[1][None, :, :]).reshape(self.m, B)
-        o2 = (mu[2][:, None, :] * mu[3][None, :, :]).reshape(self.m, B)
+        o1 = (d[0][:, None, :] * d[1][None, :, :]).reshape(self.m, B)
+        o2 = (d[2][:, None, :] * d[3][None, :, :]).reshape(self.m, B)
         return o1, o2
 
     def step(self, q1, q2, v1, v2, r1, r2, w1, w2, ac1, ac2):

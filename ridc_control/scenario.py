@@ -135,7 +135,8 @@ def build_plant(p) -> Plant:
     arm = TwoLinkArm(_arm_params(p, "arm", "plant"))
     friction = Friction(_get(p, "friction.coulomb", "plant"), _get(p, "friction.viscous", "plant"),
                         n=arm.n, sign=p.get("friction.sign", "tanh"), v_scale=p.get("friction.v_scale", 1e-3))
-    disturbance = PayloadDisturbance(_get(p, "disturbance.amplitude", "plant"), n=arm.n)
+    disturbance = PayloadDisturbance(_get(p, "disturbance.amplitude", "plant"), n=arm.n,
+                                     omega=p.get("disturbance.omega", 1.0), phase=p.get("disturbance.phase"))
     return Plant(arm, friction, disturbance, torque_limit=_torque_limit(p.get("torque_limit", 0.0)),
                  integrator=p.get("integrator", "rk4"), substeps=int(p.get("substeps", 10)))
 

@@ -82,6 +82,10 @@ def coulomb_step_batch(a11, a12, a22, b1, b2, c1, c2, vector_threshold=32):
     if ok.all():
         return u1, u2, failed
     rest = np.flatnonzero(~ok)
+    if len(rest) > vector_threshold:
+        args = [x[rest] for x in (a11, a12, a22, b1, b2, c1, c2, det, s1, s2)]
+        u1[rest], u2[rest], failed[rest] = _remaining_patterns(*args)
+        return u1, u2, failed
     # The first pattern is the answer while both joints keep sliding; the others (reversal,
     # sticking) concern a few samples per step: the scalar solver is exact and cheaper there.
     for i in rest.tolist():
@@ -92,6 +96,37 @@ def coulomb_step_batch(a11, a12, a22, b1, b2, c1, c2, vector_threshold=32):
             u1[i] = u2[i] = 0.0
             failed[i] = True
     return u1, u2, failed
+
+
+def _remaining_patterns(a11, a12, a22, b1, b2, c1, c2, det, s1a, s2a):
+    """The patterns _coulomb_step_2 tries after the first, in its order, for (k,) arrays."""
+    free1, free2 = c1 == 0.0, c2 == 0.0
+    # with c = 0 the scalar solver tries s = 0 only; -0.0 gives the same arithmetic (b - c s = b)
+    s1b, s2b = -s1a, -s2a
+    u1 = np.zeros_like(b1)
+    u2 = np.zeros_like(b1)
+    done = np.zeros(b1.shape, dtype=bool)
+
+    def take(ok, x1, x2):
+        new = ok & ~done
+        u1[new] = x1[new]
+        u2[new] = x2[new]
+        done[new] = True
+
+    for sa, sb in ((s1a, s2b), (s1b, s2a), (s1b, s2b)):
+        r1, r2 = b1 - c1 * sa, b2 - c2 * sb
+        x1 = (a22 * r1 - a12 * r2) / det
+        x2 = (a11 * r2 - a12 * r1) / det
+        take((free1 | (x1 * sa > 0.0)) & (free2 | (x2 * sb > 0.0)), x1, x2)
+    zero = np.zeros_like(b1)
+    for sb in (s2a, s2b):       # joint 1 sticks, joint 2 slides (or is frictionless)
+        x2 = (b2 - c2 * sb) / a22
+        take(~free1 & (free2 | (x2 * sb > 0.0)) & (np.abs(b1 - a12 * x2) <= c1), zero, x2)
+    for sa in (s1a, s1b):       # joint 2 sticks, joint 1 slides (or is frictionless)
+        x1 = (b1 - c1 * sa) / a11
+        take(~free2 & (free1 | (x1 * sa > 0.0)) & (np.abs(b2 - a12 * x1) <= c2), x1, zero)
+    take((np.abs(b1) <= c1) & (np.abs(b2) <= c2), zero, zero)
+    return u1, u2, ~done
 
 
 class BatchPlant:

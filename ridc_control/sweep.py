@@ -1,0 +1,387 @@
+"""Robustness sweeps: a spec of distributions over scenario parameters, the samples it draws,
+and their runs through the batched simulator, in process or on a Dask cluster.
+
+A spec (YAML)::
+
+    scenario: study              # base scenario: a name or a parameter file
+    laws: [ffc, fbc, afc, idc]   # every sampled arm runs with every law (paired comparison)
+    samples: 1000
+    seed: 1
+    duration: 20.0               # s per run (default 20)
+    batch_size: 256              # closed loops per batch (default 256)
+    failure_threshold: 0.1       # rad^2: steady E_p above it on a joint counts as a failure
+    parameters:                  # keys exactly as `ridc-sim --set KEY=VALUE` takes them
+      plant.arm.m1:           {dist: uniform, low: 0.8, high: 1.2, relative: true}
+      plant.friction.coulomb: {dist: loguniform, low: 0.25, high: 2.0, relative: true}
+      plant.initial.q:        {dist: uniform, low: -4.0, high: 4.0, per_joint: true}
+      trajectory.sine.omega:  {dist: choice, values: [0.5, 1.0, 2.0]}
+
+Distributions: ``uniform`` (low, high), ``normal`` (mean, std), ``loguniform`` (low, high > 0),
+``choice`` (values). ``relative: true`` multiplies the base scenario's value by the draw;
+``per_joint: true`` draws one value per entry of a list-valued parameter (default: one value
+shared by all entries). Sample i draws from its own stream, ``SeedSequence(seed,
+spawn_key=(i,))``, in the spec's parameter order: its values do not depend on N, the batch
+size or the number of workers, and neither do its results (see ridc_control.batch).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .batch import simulate_batch
+from .laws import LAWS
+from .scenario import (ScenarioError, build_law, build_plant, build_trajectory, initial_state,
+                       load_scenario, scenario_path)
+
+__all__ = ["SweepSpecError", "SweepSpec", "load_spec", "parse_spec", "draw_samples", "format_value",
+           "apply_values", "check_samples", "run_chunk", "run_sweep", "SPEC_KEYS", "DISTRIBUTIONS"]
+
+SPEC_KEYS = ("scenario", "laws", "samples", "seed", "duration", "batch_size", "failure_threshold", "parameters")
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "loguniform": ("low", "high"),
+                 "choice": ("values",)}
+# Parameters that must be equal across a batch (one integrator, period, basis, trajectory kind),
+# or that the sweep itself sets.
+FIXED = ("plant.dt", "controller.dt", "trajectory.dt", "plant.integrator", "plant.substeps", "plant.friction.sign",
+         "controller.law", "controller.fuzzy.centres", "controller.fuzzy.sigma", "controller.fuzzy.input_scale",
+         "trajectory.trajectory", "plant.scenario")
+# Accepted although the shipped files do not set them (their defaults live in the code).
+OPTIONAL = {"plant.disturbance.omega": 1.0, "plant.disturbance.phase": [0.0, math.pi / 2],
+            "plant.initial.qd": [0.0, 0.0], "plant.friction.v_scale": 1e-3}
+
+
+class SweepSpecError(ValueError):
+    """The sweep spec is unusable; the message names the key."""
+
+
+@dataclass
+class Distribution:
+    key: str            # NODE.PARAM
+    dist: str
+    args: dict
+    relative: bool
+    per_joint: bool
+    base: object        # the base scenario's value
+
+    def draw(self, rng):
+        """One value of the parameter, in the form the scenario takes (float or list)."""
+        size = len(self.base) if isinstance(self.base, list) else None
+        n = size if (self.per_joint and size) else 1
+        a = self.args
+        if self.dist == "uniform":
+            x = rng.uniform(a["low"], a["high"], n)
+        elif self.dist == "normal":
+            x = rng.normal(a["mean"], a["std"], n)
+        elif self.dist == "loguniform":
+            x = np.exp(rng.uniform(math.log(a["low"]), math.log(a["high"]), n))
+        else:
+            x = np.array([a["values"][i] for i in rng.integers(len(a["values"]), size=n)], dtype=float)
+        x = [float(v) for v in x]
+        if size is None:
+            return x[0] * float(self.base) if self.relative else x[0]
+        vals = x if self.per_joint else x * size
+        if self.relative:
+            return [v * float(b) for v, b in zip(vals, self.base)]
+        return vals
+
+
+@dataclass
+class SweepSpec:
+    scenario: str
+    laws: list
+    samples: int
+    seed: int
+    duration: float
+    batch_size: int
+    failure_threshold: float
+    parameters: list                       # of Distribution
+    base: dict = field(repr=False)         # the base scenario's parameters {node: {param: value}}
+    raw: dict = field(repr=False)          # the spec as read, with the overrides applied
+
+    @property
+    def keys(self):
+        return [d.key for d in self.parameters]
+
+
+def _number(key, value, positive=False, integer=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SweepSpecError(f"{key} must be a finite number, got {value!r}")
+    if integer and int(value) != value:
+        raise SweepSpecError(f"{key} must be an integer, got {value!r}")
+    if positive and value <= 0:
+        raise SweepSpecError(f"{key} must be > 0, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _distribution(key, entry, base):
+    where = f"parameters.{key}"
+    if not isinstance(entry, dict):
+        raise SweepSpecError(f"{where} must be a mapping like {{dist: uniform, low: .., high: ..}}, got {entry!r}")
+    dist = entry.get("dist")
+    if dist not in DISTRIBUTIONS:
+        raise SweepSpecError(f"{where}.dist must be one of {tuple(DISTRIBUTIONS)}, got {dist!r}")
+    allowed = set(DISTRIBUTIONS[dist]) | {"dist", "relative", "per_joint"}
+    unknown = sorted(set(entry) - allowed)
+    if unknown:
+        raise SweepSpecError(f"{where}: unknown field(s) {unknown} for dist {dist} (takes {sorted(allowed)})")
+    missing = [k for k in DISTRIBUTIONS[dist] if k not in entry]
+    if missing:
+        raise SweepSpecError(f"{where}: dist {dist} needs {missing}")
+    args = {}
+    if dist == "choice":
+        vals = entry["values"]
+        if not isinstance(vals, list) or not vals:
+            raise SweepSpecError(f"{where}.values must be a non-empty list, got {vals!r}")
+        args["values"] = [_number(f"{where}.values", v) for v in vals]
+    else:
+        for k in DISTRIBUTIONS[dist]:
+            args[k] = _number(f"{where}.{k}", entry[k])
+        if dist in ("uniform", "loguniform") and not args["low"] < args["high"]:
+            raise SweepSpecError(f"{where}: impossible range, low ({args['low']:g}) must be < high ({args['high']:g})")
+        if dist == "loguniform" and args["low"] <= 0:
+            raise SweepSpecError(f"{where}: loguniform needs low > 0, got {args['low']:g}")
+        if dist == "normal" and args["std"] <= 0:
+            raise SweepSpecError(f"{where}: normal needs std > 0, got {args['std']:g}")
+    relative = entry.get("relative", False)
+    per_joint = entry.get("per_joint", False)
+    for name, flag in (("relative", relative), ("per_joint", per_joint)):
+        if not isinstance(flag, bool):
+            raise SweepSpecError(f"{where}.{name} must be true or false, got {flag!r}")
+    is_list = isinstance(base, list)
+    if is_list and not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in base):
+        raise SweepSpecError(f"{where}: the base value {base!r} is not a list of numbers")
+    if not is_list and (isinstance(base, bool) or not isinstance(base, (int, float))):
+        raise SweepSpecError(f"{where}: the base value {base!r} is not a number")
+    if per_joint and not is_list:
+        raise SweepSpecError(f"{where}: per_joint needs a list-valued parameter; the base value is {base!r}")
+    return Distribution(key, dist, args, relative, per_joint, list(map(float, base)) if is_list else float(base))
+
+
+def parse_spec(raw, samples=None, seed=None) -> SweepSpec:
+    """Validate a spec mapping (and the ``--samples``/``--seed`` overrides); nothing runs here."""
+    if not isinstance(raw, dict):
+        raise SweepSpecError("a sweep spec is a YAML mapping with keys " + ", ".join(SPEC_KEYS))
+    raw = copy.deepcopy(raw)
+    unknown = sorted(set(raw) - set(SPEC_KEYS))
+    if unknown:
+        raise SweepSpecError(f"unknown spec key(s) {unknown}; the keys are {list(SPEC_KEYS)}")
+    if samples is not None:
+        raw["samples"] = samples
+    if seed is not None:
+        raw["seed"] = seed
+    for k in ("laws", "samples", "seed", "parameters"):
+        if k not in raw:
+            raise SweepSpecError(f"the spec lacks {k!r}")
+    scenario = str(raw.get("scenario", "study"))
+    try:
+        base = load_scenario(scenario)
+    except ScenarioError as exc:
+        raise SweepSpecError(f"scenario: {exc}") from None
+    laws = raw["laws"]
+    if not isinstance(laws, list) or not laws or any(law not in LAWS for law in laws) or len(set(laws)) != len(laws):
+        raise SweepSpecError(f"laws must be a non-empty list of distinct laws from {LAWS}, got {laws!r}")
+    n = _number("samples", raw["samples"], positive=True, integer=True)
+    sd = _number("seed", raw["seed"], integer=True)
+    if sd < 0:
+        raise SweepSpecError(f"seed must be >= 0, got {sd}")
+    duration = _number("duration", raw.get("duration", 20.0), positive=True)
+    batch = _number("batch_size", raw.get("batch_size", 256), positive=True, integer=True)
+    thr = _number("failure_threshold", raw.get("failure_threshold", 0.1), positive=True)
+    params = raw["parameters"]
+    if not isinstance(params, dict) or not params:
+        raise SweepSpecError("parameters must be a non-empty mapping NODE.PARAM: {dist: ...}")
+    dists = []
+    for key, entry in params.items():
+        key = str(key)
+        node, dot, param = key.partition(".")
+        if not dot or not param or node not in ("plant", "controller", "trajectory"):
+            raise SweepSpecError(f"parameters.{key}: expected NODE.PARAM with NODE plant, controller or trajectory")
+        if key in FIXED:
+            raise SweepSpecError(f"parameters.{key}: cannot vary within a sweep (one value per batch)")
+        if param in base[node]:
+            value = base[node][param]
+        elif key in OPTIONAL:
+            value = OPTIONAL[key]
+        else:
+            raise SweepSpecError(f"parameters.{key}: unknown parameter (not in scenario {scenario!r})")
+        dists.append(_distribution(key, entry, value))
+    spec = SweepSpec(scenario, list(laws), n, sd, duration, batch, thr, dists, base, raw)
+    if base["trajectory"].get("trajectory") != "sine":
+        raise SweepSpecError("scenario: the sweep runs sine trajectories (trajectory.trajectory: sine)")
+    return spec
+
+
+def load_spec(path, samples=None, seed=None) -> SweepSpec:
+    """Read and validate a spec file."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise SweepSpecError(f"cannot read sweep spec {path}: {exc}") from None
+    spec = parse_spec(raw, samples, seed)
+    if spec.scenario not in ("study", "paper"):  # a file named relative to the spec
+        p = Path(spec.scenario)
+        if not p.is_absolute() and not p.exists() and (path.parent / p).exists():
+            spec.raw["scenario"] = str(path.parent / p)
+            spec = parse_spec(spec.raw)
+    scenario_path(spec.scenario)
+    return spec
+
+
+def draw_samples(spec: SweepSpec, indices=None) -> list[dict]:
+    """The sampled values ``{key: value}`` of samples ``indices`` (default: all)."""
+    indices = range(spec.samples) if indices is None else indices
+    out = []
+    for i in indices:
+        rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(int(i),)))
+        out.append({d.key: d.draw(rng) for d in spec.parameters})
+    return out
+
+
+def format_value(value) -> str:
+    """A value as ``ridc-sim --set KEY=VALUE`` takes it (YAML; floats round-trip exactly)."""
+    def num(x):
+        s = repr(float(x))
+        if "e" in s and "." not in s.split("e")[0]:  # YAML 1.1 needs a dot: 1e-05 -> 1.0e-05
+            mant, exp = s.split("e")
+            s = f"{mant}.0e{exp if exp[0] in '+-' else '+' + exp}"
+        return s
+    if isinstance(value, list):
+        return "[" + ", ".join(num(v) for v in value) + "]"
+    return num(value)
+
+
+def apply_values(base, values) -> dict:
+    """The base parameters with one sample's values set (``{node: {param: value}}``)."""
+    p = {node: dict(sec) for node, sec in base.items()}
+    for key, value in values.items():
+        node, _, param = key.partition(".")
+        p[node][param] = value
+    return p
+
+
+def check_samples(spec: SweepSpec, values) -> None:
+    """Build every sample's plant, trajectory and start (and law, when controller keys vary),
+    so that an unusable draw is refused before anything runs."""
+    ctrl_keys = any(k.startswith("controller.") for k in spec.keys)
+    cache = {}
+    for i, vals in enumerate(values):
+        p = apply_values(spec.base, vals)
+        try:
+            build_plant(p["plant"])
+            build_trajectory(p["trajectory"])
+            initial_state(p["plant"])
+            if ctrl_keys:
+                from .batch import sample_setup
+                for law in spec.laws:
+                    sample_setup(law, p, cache)
+        except (ValueError, ArithmeticError) as exc:
+            shown = ", ".join(f"{k}={format_value(v)}" for k, v in vals.items())
+            raise SweepSpecError(f"sample {i} is not a usable scenario ({exc}); its values: {shown}. "
+                                 f"Narrow the distributions") from None
+
+
+def run_chunk(law, base, values, duration):
+    """Run one batch: ``law`` on the samples whose values are ``values`` (a list of dicts).
+
+    Pure and picklable, for worker processes and Dask workers; returns the metric rows.
+    """
+    return simulate_batch(law, [apply_values(base, v) for v in values], duration)
+
+
+def _chunks(spec):
+    """(law, sample indices) tasks: every law over consecutive blocks of batch_size samples."""
+    tasks = []
+    for start in range(0, spec.samples, spec.batch_size):
+        idx = list(range(start, min(start + spec.batch_size, spec.samples)))
+        for law in spec.laws:
+            tasks.append((law, idx))
+    return tasks
+
+
+def run_sweep(spec: SweepSpec, workers=None, scheduler=None, progress=None):
+    """Run every (sample, law); returns ``(rows, values, info)``.
+
+    ``rows``: one dict per sample x law (``sample``, ``law``, the metrics), ordered by sample
+    then by the spec's law order. ``values``: the sampled values per sample. Runs in ``workers``
+    local processes (default: one per core) or, with ``scheduler`` (``tcp://HOST:PORT`` or a
+    ``distributed.Client``), on a Dask cluster. ``progress(done_runs, total_runs)`` is called
+    as batches finish.
+    """
+    values = draw_samples(spec)
+    check_samples(spec, values)
+    tasks = _chunks(spec)
+    total = spec.samples * len(spec.laws)
+    results = {}
+    wall0 = time.perf_counter()
+    done = 0
+
+    def record(task, rows):
+        nonlocal done
+        law, idx = task
+        for i, row in zip(idx, rows):
+            results[(i, law)] = row
+        done += len(idx)
+        if progress is not None:
+            progress(done, total)
+
+    if scheduler is not None:
+        where = _run_dask(spec, tasks, values, scheduler, record)
+    else:
+        workers = workers or os.cpu_count() or 1
+        where = f"{workers} local process{'es' if workers > 1 else ''}"
+        if workers == 1:
+            for task in tasks:
+                law, idx = task
+                record(task, run_chunk(law, spec.base, [values[i] for i in idx], spec.duration))
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                pending = {pool.submit(run_chunk, law, spec.base, [values[i] for i in idx], spec.duration): (law, idx)
+                           for law, idx in tasks}
+                while pending:
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        record(pending.pop(fut), fut.result())
+    wall = time.perf_counter() - wall0
+    rows = []
+    for i in range(spec.samples):
+        for law in spec.laws:
+            row = {"sample": i, "law": law}
+            row.update(results[(i, law)])
+            rows.append(row)
+    info = {"wall_time_s": wall, "runs": total, "runs_per_s": total / wall if wall > 0 else math.nan,
+            "executor": where, "batches": len(tasks)}
+    return rows, values, info
+
+
+def _run_dask(spec, tasks, values, scheduler, record):
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - distributed is pinned in requirements.txt
+        raise SweepSpecError(f"--scheduler needs the 'distributed' package: {exc}") from None
+    own = not isinstance(scheduler, Client)
+    try:
+        client = Client(scheduler, timeout=30) if own else scheduler
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepSpecError(f"cannot reach the Dask scheduler {scheduler}: {exc}") from None
+    try:
+        base = client.scatter(spec.base, broadcast=True)
+        futures = {}
+        for law, idx in tasks:
+            fut = client.submit(run_chunk, law, base, [values[i] for i in idx], spec.duration, pure=False)
+            futures[fut] = (law, idx)
+        for fut in as_completed(list(futures)):
+            record(futures[fut], fut.result())
+        workers = len(client.scheduler_info().get("workers", {}))
+        return f"Dask scheduler {client.scheduler.address} ({workers} workers)"
+    finally:
+        if own:
+            client.close()
+

@@ -1,0 +1,117 @@
+"""``ridc-sweep``: the four laws over a distribution of uncertain arms (batched, paired).
+
+    ridc-sweep SPEC.yaml [--samples N] [--seed S] [--out DIR] [--scheduler tcp://HOST:PORT]
+               [--workers N] [--batch-size B] [--no-plot]
+
+Writes into DIR (default ``runs/sweep-<spec name>``): ``runs.csv`` (one row per sample x law:
+the sampled values in ``ridc-sim --set`` form, every metric), ``summary.json`` (the spec, the
+package version and commit, wall time, the statistics), ``spec.yaml`` and ``figures/``. The
+spec format is in :mod:`ridc_control.sweep`; the statistics in :mod:`ridc_control.sweep_report`.
+By default the batches run in one process per core; ``--scheduler`` sends them to a Dask
+distributed scheduler (README, "Robustness over uncertain arms").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from ..batch import BatchError
+from ..scenario import ScenarioError
+from ..sweep import SweepSpecError, load_spec, run_sweep
+from ..sweep_report import format_summary, plot_sweep, summarise, write_table
+
+__all__ = ["main", "build_parser"]
+
+
+def _package_version():
+    try:
+        from importlib.metadata import version
+        return version("ridc_control")
+    except Exception:  # a bare source tree
+        return "unknown"
+
+
+def _git_commit():
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+
+
+def _progress():
+    tty = sys.stderr.isatty()
+    start = time.perf_counter()
+    last = [-1]
+
+    def show(done, total):
+        el = time.perf_counter() - start
+        rate = done / el if el > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else float("nan")
+        line = f"ridc-sweep: {done}/{total} runs  {rate:.1f} runs/s  {el:.0f} s elapsed, ~{eta:.0f} s left"
+        if tty:
+            sys.stderr.write("\r" + line + " " * 8)
+            if done == total:
+                sys.stderr.write("\n")
+        elif int(10 * done / total) != last[0]:  # a log file gets a line per tenth
+            last[0] = int(10 * done / total)
+            sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    return show
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(prog="ridc-sweep", description=__doc__.split("\n\n")[0])
+    ap.add_argument("spec", help="sweep spec (YAML)")
+    ap.add_argument("--samples", type=int, help="number of sampled arms (overrides the spec)")
+    ap.add_argument("--seed", type=int, help="random seed (overrides the spec)")
+    ap.add_argument("--out", help="run directory (default runs/sweep-<spec name>)")
+    ap.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    ap.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    ap.add_argument("--batch-size", type=int, help="closed loops per batch (overrides the spec)")
+    ap.add_argument("--no-plot", action="store_true", help="skip the figures")
+    return ap
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        if args.workers is not None and args.workers < 1:
+            raise SweepSpecError(f"--workers must be >= 1, got {args.workers}")
+        if args.batch_size is not None and args.batch_size < 1:
+            raise SweepSpecError(f"--batch-size must be >= 1, got {args.batch_size}")
+        spec = load_spec(args.spec, samples=args.samples, seed=args.seed)
+        if args.batch_size is not None:
+            spec.batch_size = args.batch_size
+        out = Path(args.out or Path("runs") / f"sweep-{Path(args.spec).stem}")
+        out.mkdir(parents=True, exist_ok=True)
+        print(f"ridc-sweep: {spec.samples} samples x {len(spec.laws)} laws ({', '.join(spec.laws)}), "
+              f"{spec.duration:g} s each, scenario {spec.scenario}, seed {spec.seed} -> {out}", file=sys.stderr)
+        rows, values, info = run_sweep(spec, workers=args.workers, scheduler=args.scheduler, progress=_progress())
+    except (SweepSpecError, ScenarioError, BatchError) as exc:
+        print(f"ridc-sweep: {exc}", file=sys.stderr)
+        return 2
+    write_table(out / "runs.csv", spec, rows, values)
+    summary = summarise(spec, rows)
+    (out / "spec.yaml").write_text(yaml.safe_dump(spec.raw, sort_keys=False))
+    doc = {"spec": spec.raw, "package_version": _package_version(), "git_commit": _git_commit(),
+           "cpus": os.cpu_count(), "batch_size": spec.batch_size, **info, **summary}
+    (out / "summary.json").write_text(json.dumps(doc, indent=2))
+    figures = [] if args.no_plot else plot_sweep(spec, rows, values, out / "figures")
+    print(format_summary(summary))
+    print(f"\n{info['runs']} runs in {info['wall_time_s']:.1f} s ({info['runs_per_s']:.1f} runs/s, "
+          f"{info['executor']}); table {out / 'runs.csv'}, summary {out / 'summary.json'}"
+          + (f", figures {out / 'figures'}" if figures else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
