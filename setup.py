@@ -35,6 +35,7 @@ setup(
             "ridc-experiment = ridc_control.tools.experiment:main",
             "ridc-analyze = ridc_control.tools.analyze:main",
             "ridc-bench = ridc_control.tools.bench:main",
+            "ridc-sweep = ridc_control.tools.sweep:main",
         ],
     },
 )

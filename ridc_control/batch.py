@@ -358,10 +358,12 @@ def _run(ctrl, plant, traj, q1, q2, v1, v2, dt_ns, n_steps, dt, steady, B, progr
             prev1, prev2 = t1, t2
     n = float(n_steps + 1)
     N = float(n_steps)
+    with np.errstate(invalid="ignore", divide="ignore"):  # no steady samples: NaN, set below
+        steady_means = (ssp1 / n_steady, ssp2 / n_steady, ssv1 / n_steady, ssv2 / n_steady)
     cols = {
         "E_p_1": sp1 / n, "E_p_2": sp2 / n, "E_v_1": sv1 / n, "E_v_2": sv2 / n,
-        "E_p_steady_1": ssp1 / n_steady, "E_p_steady_2": ssp2 / n_steady,
-        "E_v_steady_1": ssv1 / n_steady, "E_v_steady_2": ssv2 / n_steady,
+        "E_p_steady_1": steady_means[0], "E_p_steady_2": steady_means[1],
+        "E_v_steady_1": steady_means[2], "E_v_steady_2": steady_means[3],
         "tau_rms_1": np.sqrt(st1 / N), "tau_rms_2": np.sqrt(st2 / N), "tau_max_1": mt1, "tau_max_2": mt2,
         "sat_frac_1": sat1 / N, "sat_frac_2": sat2 / N,
         "dtau_mean_1": dt1 / max(N - 1, 1.0), "dtau_mean_2": dt2 / max(N - 1, 1.0),
