@@ -167,8 +167,9 @@ class _BatchLaw:
                 dot = (o1 * buf.sum(axis=1)).reshape(self._fold + (self.size,)).sum(axis=0).sum(axis=0)
                 rho = self.scale * dot
                 c = rho / self.eps_f
-                a1 = a1 + rho * libm_tanh(c * s1)
-                a2 = a2 + rho * libm_tanh(c * s2)
+                th = libm_tanh(np.stack((c * s1, c * s2)))   # both joints in one pass
+                a1 = a1 + rho * th[0]
+                a2 = a2 + rho * th[1]
                 self._update(o1, o2, dot, np.sqrt(s1 * s1 + s2 * s2))
                 theta = np.abs(self.scale) * np.sqrt(self.ww)
         if self.at_desired:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import math
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,8 @@ import numpy as np
 from .batch import METRIC_FIELDS
 from .sweep import SweepSpec, format_value
 
-__all__ = ["write_table", "read_table", "summarise", "format_summary", "plot_sweep", "wilson", "table_columns"]
+__all__ = ["write_table", "read_table", "summarise", "format_summary", "plot_sweep", "plot_examples", "pick_examples",
+           "wilson", "table_columns", "load_run_dir"]
 
 Z95 = 1.959963984540054
 
@@ -260,3 +262,97 @@ def plot_sweep(spec: SweepSpec, rows, values, outdir, pair=None) -> list[Path]:
         plt.close(fig)
         written.append(p)
     return written
+
+
+def pick_examples(spec: SweepSpec, rows, pair=("ffc", "fbc")):
+    """Samples where A does worst and best against B (summed steady E_p ratio, both ran): {label: i}."""
+    a, b = pair
+    by = _by_law(rows, spec.laws)
+    ratios = []
+    for i, (ra, rb) in enumerate(zip(by[a], by[b])):
+        if ra is None or rb is None or ra["diverged"] or rb["diverged"]:
+            continue
+        ea = ra["E_p_steady_1"] + ra["E_p_steady_2"]
+        eb = rb["E_p_steady_1"] + rb["E_p_steady_2"]
+        if math.isfinite(ea) and math.isfinite(eb) and eb > 0:
+            ratios.append((ea / eb, i))
+    if not ratios:
+        return {}
+    ratios.sort()
+    return {f"{a}_best": ratios[0][1], f"{a}_worst": ratios[-1][1]}
+
+
+def plot_examples(spec: SweepSpec, rows, values, outdir, pair=("ffc", "fbc")) -> list[Path]:
+    """Re-run the samples of :func:`pick_examples` with the single-run simulator and plot errors,
+    torques, rho and ||Theta^|| of both laws: ``example_<label>.png``."""
+    if not set(pair) <= set(spec.laws):
+        return []
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .batch import sample_setup
+    from .simulation import simulate
+    from .sweep import apply_values
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for label, i in pick_examples(spec, rows, pair).items():
+        params = apply_values(spec.base, values[i])
+        fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+        for c, law in enumerate(pair):
+            plant, ctrl, traj, q0, qd0 = sample_setup(law, params)
+            try:
+                res = simulate(plant, ctrl, traj, q0, qd0, spec.duration, float(params["plant"].get("dt", 1e-3)))
+            except (RuntimeError, ArithmeticError):  # diverged: nothing to draw for this law
+                continue
+            s = max(1, len(res.t) // 4000)
+            for j in range(2):
+                axes[0][j].plot(res.t[::s], (res.q_des - res.q)[::s, j], color=f"C{c}", lw=0.9, label=law)
+                axes[1][j].plot(res.t[:-1:s], res.tau[:-1:s, j], color=f"C{c}", lw=0.7, label=law)
+            axes[2][0].plot(res.t[::s], res.rho[::s], color=f"C{c}", lw=0.9, label=law)
+            axes[2][1].plot(res.t[::s], res.theta_norm[::s], color=f"C{c}", lw=0.9, label=law)
+        for j in range(2):
+            axes[0][j].set_title(f"joint {j + 1} tracking error")
+            axes[0][j].set_ylabel(f"e{j + 1} [rad]")
+            axes[0][j].set_yscale("symlog", linthresh=1e-3)
+            axes[1][j].set_title(f"joint {j + 1} applied torque")
+            axes[1][j].set_ylabel(f"τ{j + 1} [N·m]")
+        axes[2][0].set_title("estimated bound ρ")
+        axes[2][0].set_ylabel("ρ [rad/s²]")
+        axes[2][1].set_title("adaptive weights ‖Θ̂‖")
+        axes[2][1].set_ylabel("‖Θ̂‖")
+        for ax in axes.ravel():
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8, loc="upper right")
+        for ax in axes[2]:
+            ax.set_xlabel("t [s]")
+        def short(v):
+            return f"[{', '.join(f'{x:.4g}' for x in v)}]" if isinstance(v, list) else f"{v:.4g}"
+        shown = ", ".join(f"{k.split('.', 1)[1]}={short(v)}" for k, v in values[i].items())
+        title = f"sample {i} ({label.replace('_', ' ')} against {pair[1]}): {shown}"
+        fig.suptitle(textwrap.fill(title, 150), fontsize=8)
+        fig.tight_layout()
+        p = outdir / f"example_{label}.png"
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        written.append(p)
+    return written
+
+
+def load_run_dir(path):
+    """(spec, rows, values) of a finished sweep directory (its spec.yaml and runs.csv)."""
+    import yaml
+
+    from .sweep import parse_spec
+    path = Path(path)
+    spec = parse_spec(yaml.safe_load((path / "spec.yaml").read_text()))
+    rows, values = [], {}
+    for r in read_table(path / "runs.csv"):
+        i = int(r["sample"])
+        row = {"sample": i, "law": r["law"], "diverged": r["diverged"] == "1", "diverged_reason": r["diverged_reason"]}
+        row.update({k: float(r[k]) for k in METRIC_FIELDS})
+        rows.append(row)
+        values.setdefault(i, {k: yaml.safe_load(r[k]) for k in spec.keys})
+    return spec, rows, [values[i] for i in range(len(values))]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ridc_control.tools.analyze import analyze, format_table, main, parse_window
+from ridc_control.tools.analyze import analyze, format_table, load_run, main, parse_window
 from ridc_control.metrics import PAPER_TABLE1, run_metrics
 
 import bag_helpers as bh
@@ -125,3 +125,13 @@ def test_truncated_bag_is_analysed_with_a_warning(runs, tmp_path, capsys):
     assert "warning" in err and "no summary/footer" in err
     s = json.loads((tmp_path / "c.json").read_text())
     assert s["bag_complete"] is False and 1000 < s["samples"] < 8001
+
+
+def test_internals_on_the_runs_time_base(runs):
+    """rho and ||Theta^|| come from /controller/internals, stamped like the samples they follow."""
+    path, (stamps, *_rest) = runs["ffc"]
+    run = load_run(path)
+    inner = run.extra["internals"]
+    assert set(inner) == {"t", "rho", "theta_norm"}
+    np.testing.assert_allclose(inner["t"], stamps[:-1] * 1e-9, rtol=0, atol=1e-12)  # lockstep: t = stamp
+    assert len(inner["rho"]) == len(inner["theta_norm"]) == len(stamps) - 1

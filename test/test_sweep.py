@@ -163,6 +163,7 @@ def test_cli_writes_the_run_directory(tmp_path):
     assert len(read_table(out / "runs.csv")) == 6
     assert (out / "figures" / "ep_distributions.png").stat().st_size > 0
     assert (out / "figures" / "ratio_ffc_fbc.png").stat().st_size > 0
+    assert {p.name for p in (out / "figures").glob("example_*.png")} == {"example_ffc_best.png", "example_ffc_worst.png"}
     assert yaml.safe_load((out / "spec.yaml").read_text())["seed"] == 5
 
 
@@ -182,3 +183,18 @@ def test_dask_cluster_gives_the_local_results():
     for a, b, c in zip(local, remote, by_address):
         for key in METRIC_FIELDS:
             assert (a[key] == b[key] == c[key]) or all(math.isnan(x[key]) for x in (a, b, c)), key
+
+
+def test_report_rereads_a_run_directory(tmp_path, capsys):
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(_spec(laws=["ffc", "fbc"], samples=3)))
+    out = tmp_path / "run"
+    assert cli.main([str(path), "--out", str(out), "--workers", "1", "--no-plot"]) == 0
+    first = capsys.readouterr().out.split("\n\n")[:2]
+    before = json.loads((out / "summary.json").read_text())
+    assert cli.main(["--report", str(out), "--no-plot"]) == 0
+    again = capsys.readouterr().out.split("\n\n")[:2]
+    assert again == first
+    after = json.loads((out / "summary.json").read_text())
+    assert after["laws"] == before["laws"] and after["pairs"] == before["pairs"] and after["runs"] == 6
+    assert cli.main(["--report", str(tmp_path / "nothing")]) == 2

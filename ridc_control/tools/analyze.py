@@ -174,6 +174,13 @@ def load_run(path, name=None) -> Run:
     if TOPICS["internals"] in bag and bag[TOPICS["internals"]].count:
         topic = bag[TOPICS["internals"]]
         run.extra["loop"] = loop_stats(topic, topic.count)
+        if all(k in topic for k in ("stamp_ns", "rho", "theta_norm")):
+            # on the time base of run.t (t = (stamp - t0) s), for the adaptation row of the figures
+            t0_ns = int(a_ns[ia[0]]) - int(round(t[0] * 1e9))
+            o = np.argsort(topic["stamp_ns"], kind="stable")
+            run.extra["internals"] = {"t": (np.asarray(topic["stamp_ns"])[o] - t0_ns) * 1e-9,
+                                      "rho": np.asarray(topic["rho"], dtype=float)[o],
+                                      "theta_norm": np.asarray(topic["theta_norm"], dtype=float)[o]}
     return run
 
 
@@ -383,7 +390,8 @@ def plot_runs(runs, outdir) -> list[Path]:
         fig.savefig(p, dpi=110)
         plt.close(fig)
         written.append(p)
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    adapt = any("internals" in run.extra for run in runs)
+    fig, axes = plt.subplots(3 if adapt else 2, 2, figsize=(11, 9.5 if adapt else 7), sharex=True)
     for i, run in enumerate(runs):
         label = f"{run.law} [{run.name}]" if run.law != run.name else run.name
         s = _stride(len(run.t))
@@ -391,16 +399,33 @@ def plot_runs(runs, outdir) -> list[Path]:
         for j in range(min(2, run.q.shape[1])):
             axes[0][j].plot(run.t[::s], (run.q_des - run.q)[::s, j], color=f"C{i}", lw=1.0, label=label)
             axes[1][j].plot(run.t_tau[::st], run.tau[::st, j], color=f"C{i}", lw=0.8, label=label)
+        inner = run.extra.get("internals")
+        if inner is not None and np.any(inner["theta_norm"] != 0):  # idc has no adaptation
+            si = _stride(len(inner["t"]))
+            for col, key in enumerate(("rho", "theta_norm")):
+                axes[2][col].plot(inner["t"][::si], inner[key][::si], color=f"C{i}", lw=0.9, label=label)
+    if adapt:
+        axes[2][0].set_title("estimated bound ρ")
+        axes[2][0].set_ylabel("ρ [rad/s²]")
+        axes[2][1].set_title("adaptive weights ‖Θ̂‖")
+        axes[2][1].set_ylabel("‖Θ̂‖")
+        for ax in axes[2]:
+            ax.set_xlabel("t [s]")
+            ax.set_yscale("symlog", linthresh=1.0)
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="lower right", fontsize=8)
     for j in range(2):
         axes[0][j].set_title(f"joint {j + 1} tracking error")
         axes[0][j].set_ylabel(f"e{j + 1} = q_d{j + 1} - q{j + 1} [rad]")
         axes[1][j].set_title(f"joint {j + 1} applied torque")
         axes[1][j].set_ylabel(f"τ{j + 1} [N·m]")
-        axes[1][j].set_xlabel("t [s]")
+        if not adapt:
+            axes[1][j].set_xlabel("t [s]")
         for row in range(2):
             axes[row][j].grid(alpha=0.3)
             axes[row][j].legend(loc="upper right", fontsize=8)
-    fig.suptitle("Tracking errors and torques of all runs")
+    fig.suptitle("Tracking errors, torques" + (" and adaptation" if adapt else "") + " of all runs")
     fig.tight_layout()
     p = outdir / "comparison.png"
     fig.savefig(p, dpi=110)

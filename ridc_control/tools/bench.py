@@ -4,6 +4,7 @@
     ridc-bench integrators   E_p vs the RK4 x1000 reference (cached) and wall time per integrator
     ridc-bench lockstep      node-suite steps/s vs a bare rclpy two-process round trip
     ridc-bench realtime      1 kHz loop statistics vs a bare rclpy 1 kHz timer
+    ridc-bench batch         batched closed loops (ridc_control.batch): runs/s vs single runs, memory
     ridc-bench all
 
 Prints tables; ``--json PATH`` also writes the figures. Nothing here asserts a target: the
@@ -117,6 +118,58 @@ def bench_integrators(law="ffc", reference_substeps=1000):
     return {"reference": ref, "rows": rows}
 
 
+# The README's robustness distribution (config/sweeps/robustness.yaml), for realistic batches.
+BATCH_SPEC = {
+    "scenario": "study", "laws": ["ffc"], "samples": 1, "seed": 2026,
+    "parameters": {
+        **{f"plant.arm.{k}": {"dist": "uniform", "low": 0.8, "high": 1.2, "relative": True} for k in ("m1", "m2", "r1", "r2")},
+        "plant.friction.coulomb": {"dist": "uniform", "low": 0.25, "high": 2.0, "relative": True},
+        "plant.friction.viscous": {"dist": "uniform", "low": 0.25, "high": 2.0, "relative": True},
+        "plant.disturbance.amplitude": {"dist": "uniform", "low": 0.0, "high": 2.0, "relative": True},
+        "plant.initial.q": {"dist": "uniform", "low": -4.0, "high": 4.0, "per_joint": True},
+    },
+}
+
+
+def bench_batch(laws=("ffc", "idc"), sizes=(16, 64, 256, 1024), duration=5.0, singles=3):
+    """Runs/s of B batched closed loops against single runs of ``ridc-sim``'s simulator, one
+    process each, on the same sampled arms. The single-run baseline is measured right before
+    each batch (a shared machine's load moves both alike); peak memory of a batch by
+    tracemalloc (numpy's arrays are traced) over a 0.2 s run."""
+    import tracemalloc
+
+    from ..batch import run_single, simulate_batch
+    from ..sweep import apply_values, draw_samples, parse_spec
+    spec = parse_spec(dict(BATCH_SPEC, samples=max(sizes)))
+    params = [apply_values(spec.base, v) for v in draw_samples(spec)]
+    rows = []
+    for law in laws:
+        cache = {}
+        simulate_batch(law, params[:2], 0.05, cache=cache)  # design and basis built once, outside the timing
+        for B in sizes:
+            t0 = time.perf_counter()
+            for p in params[:singles]:
+                run_single(law, p, duration, cache)
+            single = singles / (time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            simulate_batch(law, params[:B], duration, cache=cache)
+            rate = B / (time.perf_counter() - t0)
+            tracemalloc.start()
+            simulate_batch(law, params[:B], 0.2, cache=cache)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            rows.append({"law": law, "B": B, "single_runs_per_s": single, "runs_per_s": rate, "ratio": rate / single,
+                         "peak_MiB": peak / 2 ** 20})
+    print(f"\n## Batched closed loops ({duration:g} s runs of the README's robustness distribution, one process)")
+    print("| law | B | single runs/s (just before) | batched runs/s | ratio | peak memory (MiB) | per loop (KiB) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['law']} | {r['B']} | {r['single_runs_per_s']:.2f} | {r['runs_per_s']:.2f} | {r['ratio']:.1f} | "
+              f"{r['peak_MiB']:.1f} | {r['peak_MiB'] * 1024 / r['B']:.1f} |")
+    print("\ntarget: >= 50x the single-run throughput at B = 256 (stretch 200x)")
+    return {"duration_s": duration, "rows": rows}
+
+
 def _ros_env():
     from .experiment import ros_environment
     return ros_environment()
@@ -183,19 +236,26 @@ def bench_realtime(seconds=60.0):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="ridc-bench", description=__doc__.split("\n\n")[0])
-    ap.add_argument("what", nargs="?", default="core", choices=("core", "integrators", "lockstep", "realtime", "all"))
+    ap.add_argument("what", nargs="?", default="core",
+                    choices=("core", "integrators", "lockstep", "realtime", "batch", "all"))
+    ap.add_argument("--batch-sizes", default="16,64,256,1024", help="batch sizes of 'batch' (comma-separated)")
+    ap.add_argument("--batch-duration", type=float, default=5.0, help="seconds per run in 'batch'")
+    ap.add_argument("--batch-laws", default="ffc,idc", help="laws of 'batch' (comma-separated)")
     ap.add_argument("--reference-substeps", type=int, default=1000)
     ap.add_argument("--lockstep-duration", type=float, default=10.0)
     ap.add_argument("--realtime-seconds", type=float, default=60.0)
     ap.add_argument("--json", help="write the measured figures as JSON")
     args = ap.parse_args(argv)
     out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0], "time": time.ctime()}}
-    todo = ("core", "integrators", "lockstep", "realtime") if args.what == "all" else (args.what,)
+    todo = ("core", "integrators", "lockstep", "realtime", "batch") if args.what == "all" else (args.what,)
     for what in todo:
         if what == "core":
             out["core"] = bench_core()
         elif what == "integrators":
             out["integrators"] = bench_integrators(reference_substeps=args.reference_substeps)
+        elif what == "batch":
+            out["batch"] = bench_batch(tuple(args.batch_laws.split(",")),
+                                       tuple(int(b) for b in args.batch_sizes.split(",")), args.batch_duration)
         elif what == "lockstep":
             out["lockstep"] = bench_lockstep(args.lockstep_duration)
         else:

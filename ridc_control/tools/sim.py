@@ -102,13 +102,14 @@ def run_one(law="ffc", scenario="study", trajectory=None, duration=None, integra
 
 
 def write_csv(path, result):
-    """Time series: t, q_i, qd_i, q_des_i, qd_des_i, tau_i, theta_norm (tau of the last row is nan)."""
+    """Time series: t, q_i, qd_i, q_des_i, qd_des_i, tau_i, theta_norm, rho (tau of the last row is
+    nan; theta_norm and rho of row k are those of the step that led to sample k, 0 at k = 0)."""
     n = result.q.shape[1]
     header = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"qd{i + 1}" for i in range(n)]
               + [f"q_des{i + 1}" for i in range(n)] + [f"qd_des{i + 1}" for i in range(n)]
-              + [f"tau{i + 1}" for i in range(n)] + ["theta_norm"])
+              + [f"tau{i + 1}" for i in range(n)] + ["theta_norm", "rho"])
     data = np.column_stack([result.t, result.q, result.qd, result.q_des, result.qd_des, result.tau,
-                            result.theta_norm])
+                            result.theta_norm, result.rho])
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)

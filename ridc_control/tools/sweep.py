@@ -2,10 +2,13 @@
 
     ridc-sweep SPEC.yaml [--samples N] [--seed S] [--out DIR] [--scheduler tcp://HOST:PORT]
                [--workers N] [--batch-size B] [--no-plot]
+    ridc-sweep --report DIR     # statistics and figures again from DIR's runs.csv, nothing re-run
 
 Writes into DIR (default ``runs/sweep-<spec name>``): ``runs.csv`` (one row per sample x law:
 the sampled values in ``ridc-sim --set`` form, every metric), ``summary.json`` (the spec, the
-package version and commit, wall time, the statistics), ``spec.yaml`` and ``figures/``. The
+package version and commit, wall time, the statistics), ``spec.yaml`` and ``figures/``
+(E_p distributions, the ffc/fbc ratio against each sampled parameter, and the samples where
+ffc does best and worst against fbc re-run with errors, torques, rho and ||Theta^||). The
 spec format is in :mod:`ridc_control.sweep`; the statistics in :mod:`ridc_control.sweep_report`.
 By default the batches run in one process per core; ``--scheduler`` sends them to a Dask
 distributed scheduler (README, "Robustness over uncertain arms").
@@ -25,7 +28,7 @@ import yaml
 from ..batch import BatchError
 from ..scenario import ScenarioError
 from ..sweep import SweepSpecError, load_spec, run_sweep
-from ..sweep_report import format_summary, plot_sweep, summarise, write_table
+from ..sweep_report import format_summary, load_run_dir, plot_examples, plot_sweep, summarise, write_table
 
 __all__ = ["main", "build_parser"]
 
@@ -70,7 +73,9 @@ def _progress():
 
 def build_parser():
     ap = argparse.ArgumentParser(prog="ridc-sweep", description=__doc__.split("\n\n")[0])
-    ap.add_argument("spec", help="sweep spec (YAML)")
+    ap.add_argument("spec", nargs="?", help="sweep spec (YAML)")
+    ap.add_argument("--report", metavar="DIR", help="re-read DIR/runs.csv and DIR/spec.yaml: print the statistics, "
+                    "rewrite DIR/summary.json's statistics and the figures")
     ap.add_argument("--samples", type=int, help="number of sampled arms (overrides the spec)")
     ap.add_argument("--seed", type=int, help="random seed (overrides the spec)")
     ap.add_argument("--out", help="run directory (default runs/sweep-<spec name>)")
@@ -81,8 +86,31 @@ def build_parser():
     return ap
 
 
+def _report(path, plot):
+    path = Path(path)
+    try:
+        spec, rows, values = load_run_dir(path)
+        doc = json.loads((path / "summary.json").read_text()) if (path / "summary.json").exists() else {}
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"ridc-sweep: cannot read the sweep in {path}: {exc}", file=sys.stderr)
+        return 2
+    summary = summarise(spec, rows)
+    doc.update(summary)
+    (path / "summary.json").write_text(json.dumps(doc, indent=2))
+    if plot:
+        plot_sweep(spec, rows, values, path / "figures")
+        plot_examples(spec, rows, values, path / "figures")
+    print(format_summary(summary))
+    return 0
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    if args.report:
+        return _report(args.report, not args.no_plot)
+    if not args.spec:
+        print("ridc-sweep: give a sweep spec (SPEC.yaml) or --report DIR", file=sys.stderr)
+        return 2
     try:
         if args.workers is not None and args.workers < 1:
             raise SweepSpecError(f"--workers must be >= 1, got {args.workers}")
@@ -105,7 +133,8 @@ def main(argv=None):
     doc = {"spec": spec.raw, "package_version": _package_version(), "git_commit": _git_commit(),
            "cpus": os.cpu_count(), "batch_size": spec.batch_size, **info, **summary}
     (out / "summary.json").write_text(json.dumps(doc, indent=2))
-    figures = [] if args.no_plot else plot_sweep(spec, rows, values, out / "figures")
+    figures = [] if args.no_plot else (plot_sweep(spec, rows, values, out / "figures")
+                                       + plot_examples(spec, rows, values, out / "figures"))
     print(format_summary(summary))
     print(f"\n{info['runs']} runs in {info['wall_time_s']:.1f} s ({info['runs_per_s']:.1f} runs/s, "
           f"{info['executor']}); table {out / 'runs.csv'}, summary {out / 'summary.json'}"
