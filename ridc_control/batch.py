@@ -161,10 +161,10 @@ class _BatchLaw:
                 a2 = a2 + (k21 * e1 + k22 * e2 + k23 * ed1 + k24 * ed2)
             if self.use_fuzzy:
                 o1, o2 = self._halves(r1, w1, r2, w2) if self.at_desired else self._halves(q1, v1, q2, v2)
-                buf = self._buf
-                np.multiply(self.W, o2[None, :, :], out=buf)
-                # o1^T W o2 summed in BoundEstimator.evaluate's order (see fuzzy.py)
-                dot = (o1 * buf.sum(axis=1)).reshape(self._fold + (self.size,)).sum(axis=0).sum(axis=0)
+                # o1^T W o2 summed in BoundEstimator.evaluate's order (see fuzzy.py): einsum
+                # accumulates W[i, j] o2[j] over j in sequence, like the single law's column sums
+                v = np.einsum("ijb,jb->ib", self.W, o2)
+                dot = (o1 * v).reshape(self._fold + (self.size,)).sum(axis=0).sum(axis=0)
                 rho = self.scale * dot
                 c = rho / self.eps_f
                 th = libm_tanh(np.stack((c * s1, c * s2)))   # both joints in one pass

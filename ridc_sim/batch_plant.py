@@ -22,8 +22,9 @@ def libm_tanh(x):
     """tanh of an array, bit for bit ``math.tanh`` (fdlibm's s_tanh.c through expm1, which numpy
     and libm share); numpy's own tanh differs from libm's by one ulp for a quarter of inputs."""
     ax = np.abs(x)
-    t = np.expm1(np.where(ax >= 1.0, 2.0 * ax, -2.0 * ax))
-    z = np.where(ax >= 1.0, 1.0 - 2.0 / (t + 2.0), -t / (t + 2.0))
+    with np.errstate(over="ignore", invalid="ignore"):  # the branch np.where drops may overflow
+        t = np.expm1(np.where(ax >= 1.0, 2.0 * ax, -2.0 * ax))
+        z = np.where(ax >= 1.0, 1.0 - 2.0 / (t + 2.0), -t / (t + 2.0))
     z = np.where(ax >= 22.0, 1.0, z)
     return np.where(ax < 2.0 ** -55, x * (1.0 + x), np.copysign(z, x))
 
