@@ -4,10 +4,11 @@ The folder tells what a module may import:
 
 - ``ridc_control/*.py`` and ``ridc_control/bag/``: the ROS-free core (numpy, scipy, yaml, mcap):
   :mod:`.fuzzy`, :mod:`.hinf`, :mod:`.laws`, :mod:`.trajectories`, :mod:`.metrics`,
-  :mod:`.scenario`, :mod:`.simulation`, and the MCAP bag library :mod:`.bag`.
+  :mod:`.scenario`, :mod:`.simulation`, the batched simulator :mod:`.batch`, the robustness
+  sweeps :mod:`.sweep` and :mod:`.sweep_report`, and the MCAP bag library :mod:`.bag`.
 - ``ridc_control/nodes/``: the ROS 2 nodes and what only they share (rclpy allowed).
 - ``ridc_control/tools/``: the command-line tools (ridc-sim, ridc-experiment, ridc-analyze,
-  ridc-bench); rclpy allowed, imported only where a tool talks to ROS.
+  ridc-bench, ridc-sweep); rclpy allowed, imported only where a tool talks to ROS.
 
 The simulated arm (true dynamics, friction, plant integrators) is the ROS-free ``ridc_sim``.
 A test checks these rules by folder.

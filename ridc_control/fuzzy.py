@@ -16,6 +16,10 @@ import numpy as np
 __all__ = ["FuzzyBasis", "FuzzyParameterError", "naive_basis", "BoundEstimator"]
 
 
+_max_reduce = np.maximum.reduce
+_add_reduce = np.add.reduce
+
+
 class FuzzyParameterError(ValueError):
     """The fuzzy labels, widths or scaling are not usable."""
 
@@ -98,6 +102,21 @@ class FuzzyBasis:
             d -= d.max(axis=1, keepdims=True)
         np.exp(d, out=d)
         d /= d.sum(axis=1, keepdims=True)
+        return d
+
+    def _stable_memberships(self, z):
+        """``_memberships(z, stable=True)`` in fewer numpy calls: the adaptive law's hot path.
+
+        ``z`` (m,) float array. Same operations in the same order (the batched simulator
+        repeats them over a batch axis, ridc_control.batch)."""
+        d = np.subtract.outer(z * self._inv_scale_flat, self.centres)
+        if not self._near(z):
+            np.clip(d, -1e150, 1e150, out=d)
+        np.multiply(d, d, out=d)
+        np.multiply(d, self._neg_inv_two_var, out=d)
+        np.subtract(d, _max_reduce(d, axis=1)[:, None], out=d)
+        np.exp(d, out=d)
+        np.divide(d, _add_reduce(d, axis=1)[:, None], out=d)
         return d
 
     def _near(self, z):
@@ -213,7 +232,7 @@ class BoundEstimator:
 
         ``z``: the m inputs, an array or a sequence of floats.
         """
-        mu = self.basis._memberships(np.asarray(z, dtype=float), stable=True)
+        mu = self.basis._stable_memberships(np.asarray(z, dtype=float))
         h = self._half
         o1 = mu[0]
         for row in mu[1:h]:
@@ -223,8 +242,8 @@ class BoundEstimator:
             o2 = np.multiply.outer(o2, row).ravel()
         if self._uniform:
             self._o1, self._o2 = o1, o2
-            v = (self._W * o2).sum(axis=1)  # Fortran-ordered W: sequential over the columns
-            return self._scale * float((o1 * v).reshape(self._fold).sum(axis=0).sum())
+            v = _add_reduce(self._W * o2, axis=1)  # Fortran-ordered W: sequential over the columns
+            return self._scale * float(_add_reduce(_add_reduce((o1 * v).reshape(self._fold), axis=0)))
         self._xi = np.multiply.outer(o1, o2).ravel() if h else o2
         return float(self._theta @ self._xi)
 
@@ -236,6 +255,7 @@ class BoundEstimator:
             if abs(self._scale) < 1e-150:  # renormalise long before underflow
                 self._W *= self._scale
                 self._scale = 1.0
-            self._W += np.multiply.outer(self._o1, (g * self.L[0] / self._scale) * self._o2)
+            # o1_i (a o2_j), built transposed so that it is Fortran-ordered like W (x*y == y*x)
+            self._W += np.multiply.outer((g * self.L[0] / self._scale) * self._o2, self._o1).T
         else:
             self._theta = self._decay * self._theta + g * self.L * self._xi

@@ -43,9 +43,20 @@ def _rel(a, b):
     return abs(a - b) / max(abs(b), 1e-300)
 
 
+def _numpy_transcendentals_are_libm():
+    """numpy's float64 sin/cos/exp/expm1 equal math's on this CPU (not where numpy dispatches to
+    its own SIMD kernels, e.g. AVX-512): the single runs use math, the batch numpy."""
+    x = np.random.default_rng(9).uniform(-30.0, 30.0, 4000)
+    return all(np.array_equal(f(x), np.array([g(v) for v in x]))
+               for f, g in ((np.sin, math.sin), (np.cos, math.cos), (np.exp, math.exp), (np.expm1, math.expm1)))
+
+
 @pytest.mark.parametrize("integrator", ["moreau", "rk4"])
 @pytest.mark.parametrize("law", LAWS)
 def test_batch_equals_single_runs(law, integrator):
+    if law == "ffc" and not _numpy_transcendentals_are_libm():
+        pytest.skip("numpy's sin/cos/exp differ from libm's on this CPU by an ulp, and ffc's start is "
+                    "chaotic (docs/robustness.md): 1e-9 needs the same last bit")
     samples = _samples(integrator)
     batch = simulate_batch(law, samples, DURATION)
     worst = (0.0, None)

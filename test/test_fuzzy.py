@@ -228,3 +228,15 @@ def test_theta_setter_round_trip(study_basis):
 def test_estimator_bad_gain_refused(study_basis, L):
     with pytest.raises(FuzzyParameterError):
         BoundEstimator(study_basis, L, 0.5, 1e-3)
+
+
+def test_stable_memberships_are_the_stable_formula_bit_for_bit(study_basis):
+    """The estimator's hot path (_stable_memberships) repeats _memberships(stable=True), whose
+    order of operations the batched simulator repeats (ridc_control.batch)."""
+    rng = np.random.default_rng(3)
+    for z in _input_sequence(rng, 4, 300):
+        z = np.asarray(z, dtype=float)
+        a = study_basis._stable_memberships(z)
+        b = study_basis._memberships(z, stable=True)
+        assert np.array_equal(a, b)
+        np.testing.assert_allclose(a.sum(axis=1), 1.0, rtol=1e-12)

@@ -133,9 +133,11 @@ BATCH_SPEC = {
 
 def bench_batch(laws=("ffc", "idc"), sizes=(16, 64, 256, 1024), duration=5.0, singles=3):
     """Runs/s of B batched closed loops against single runs of ``ridc-sim``'s simulator, one
-    process each, on the same sampled arms. The single-run baseline is measured right before
-    each batch (a shared machine's load moves both alike); peak memory of a batch by
-    tracemalloc (numpy's arrays are traced) over a 0.2 s run."""
+    process each, on the same sampled arms. Both are timed in CPU seconds of this process
+    (``time.process_time``: on a shared machine, time spent waiting for a core is not the
+    simulator's), the single-run baseline right before each batch; wall-clock runs/s are
+    printed beside. Peak memory of a batch by tracemalloc (numpy's arrays are traced) over a
+    0.2 s run."""
     import tracemalloc
 
     from ..batch import run_single, simulate_batch
@@ -147,24 +149,29 @@ def bench_batch(laws=("ffc", "idc"), sizes=(16, 64, 256, 1024), duration=5.0, si
         cache = {}
         simulate_batch(law, params[:2], 0.05, cache=cache)  # design and basis built once, outside the timing
         for B in sizes:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for p in params[:singles]:
                 run_single(law, p, duration, cache)
-            single = singles / (time.perf_counter() - t0)
-            t0 = time.perf_counter()
+            single_wall = singles / (time.perf_counter() - t0)
+            single = singles / (time.process_time() - c0)
+            t0, c0 = time.perf_counter(), time.process_time()
             simulate_batch(law, params[:B], duration, cache=cache)
-            rate = B / (time.perf_counter() - t0)
+            rate_wall = B / (time.perf_counter() - t0)
+            rate = B / (time.process_time() - c0)
             tracemalloc.start()
             simulate_batch(law, params[:B], 0.2, cache=cache)
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
             rows.append({"law": law, "B": B, "single_runs_per_s": single, "runs_per_s": rate, "ratio": rate / single,
+                         "single_runs_per_wall_s": single_wall, "runs_per_wall_s": rate_wall,
                          "peak_MiB": peak / 2 ** 20})
     print(f"\n## Batched closed loops ({duration:g} s runs of the README's robustness distribution, one process)")
-    print("| law | B | single runs/s (just before) | batched runs/s | ratio | peak memory (MiB) | per loop (KiB) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| law | B | single runs per CPU s (just before) | batched runs per CPU s | ratio | "
+          "(wall: single / batched runs/s) | peak memory (MiB) | per loop (KiB) |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['law']} | {r['B']} | {r['single_runs_per_s']:.2f} | {r['runs_per_s']:.2f} | {r['ratio']:.1f} | "
+              f"{r['single_runs_per_wall_s']:.2f} / {r['runs_per_wall_s']:.2f} | "
               f"{r['peak_MiB']:.1f} | {r['peak_MiB'] * 1024 / r['B']:.1f} |")
     print("\ntarget: >= 50x the single-run throughput at B = 256 (stretch 200x)")
     return {"duration_s": duration, "rows": rows}
