@@ -14,6 +14,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config/sweeps", glob("config/sweeps/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         ("share/" + package_name + "/examples", glob("examples/*.py")),
     ],
@@ -37,6 +38,7 @@ setup(
             "ridc-analyze = ridc_control.tools.analyze:main",
             "ridc-bench = ridc_control.tools.bench:main",
             "ridc-bag = ridc_control.tools.bag_cli:main",
+            "ridc-sweep = ridc_control.tools.sweep:main",
         ],
     },
 )

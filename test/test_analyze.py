@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ridc_control.tools.analyze import analyze, format_table, main, parse_window
+from ridc_control.tools.analyze import analyze, format_table, load_run, main, parse_window
 from ridc_control.metrics import PAPER_TABLE1, run_metrics
 
 import bag_helpers as bh
@@ -154,3 +154,13 @@ def test_closed_pipe_ends_quietly(runs):
     code = p.wait(60)
     assert "Traceback" not in err and "BrokenPipe" not in err, err
     assert code in (0, 141), (code, err)
+
+
+def test_internals_on_the_runs_time_base(runs):
+    """rho and ||Theta^|| come from /controller/internals, stamped like the samples they follow."""
+    path, (stamps, *_rest) = runs["ffc"]
+    run = load_run(path)
+    inner = run.extra["internals"]
+    assert set(inner) == {"t", "rho", "theta_norm"}
+    np.testing.assert_allclose(inner["t"], stamps[:-1] * 1e-9, rtol=0, atol=1e-12)  # lockstep: t = stamp
+    assert len(inner["rho"]) == len(inner["theta_norm"]) == len(stamps) - 1

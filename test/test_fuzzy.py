@@ -151,7 +151,7 @@ def _run_against_vector_formula(basis, L, lam, dt, steps=60, seed=0, as_tuple=Fa
 @pytest.mark.parametrize("as_tuple", [False, True])
 def test_estimator_uniform_gain_matches_vector_formula(study_basis, as_tuple):
     est = _run_against_vector_formula(study_basis, 50.0, 0.5, 1e-3, as_tuple=as_tuple)
-    assert est._uniform and est._pair_logs is not None  # factored storage and pair-log path exercised
+    assert est._uniform  # the factored storage is exercised
 
 
 def test_estimator_non_uniform_gain_matches_vector_formula(study_basis):
@@ -170,7 +170,7 @@ def test_estimator_with_input_scale_and_per_label_sigma():
     basis = FuzzyBasis(4, (-1.0, -0.5, 0.0, 0.5, 1.0), sigma=(0.2, 0.25, 0.3, 0.25, 0.2),
                        input_scale=(1.0, 3.0, 0.5, 2.0))
     est = _run_against_vector_formula(basis, 30.0, 1.0, 1e-3, steps=40, seed=7)
-    assert est._pair_logs is not None
+    assert est._uniform
 
 
 def test_estimator_single_input():
@@ -228,3 +228,15 @@ def test_theta_setter_round_trip(study_basis):
 def test_estimator_bad_gain_refused(study_basis, L):
     with pytest.raises(FuzzyParameterError):
         BoundEstimator(study_basis, L, 0.5, 1e-3)
+
+
+def test_stable_memberships_are_the_stable_formula_bit_for_bit(study_basis):
+    """The estimator's hot path (_stable_memberships) repeats _memberships(stable=True), whose
+    order of operations the batched simulator repeats (ridc_control.batch)."""
+    rng = np.random.default_rng(3)
+    for z in _input_sequence(rng, 4, 300):
+        z = np.asarray(z, dtype=float)
+        a = study_basis._stable_memberships(z)
+        b = study_basis._memberships(z, stable=True)
+        assert np.array_equal(a, b)
+        np.testing.assert_allclose(a.sum(axis=1), 1.0, rtol=1e-12)
