@@ -51,3 +51,34 @@ def ros_user(tmp_path_factory):
     user = RosUser(tmp_path_factory.mktemp("ros-user"))
     user.build()
     return user
+
+
+@pytest.fixture
+def node_env(monkeypatch):
+    """A private ROS environment (private_ros_env, on a domain nothing else on this machine uses
+    now), applied to the test process too: run_experiment and the in-process client read it from
+    os.environ; monkeypatch restores it afterwards."""
+    from nodes_helpers import fresh_ros_env
+    env = fresh_ros_env()
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
+        monkeypatch.setenv(key, env[key])
+    return env
+
+
+@pytest.fixture
+def procs(node_env, tmp_path):
+    """The test's processes; every one is stopped afterwards, and none may be left behind."""
+    from nodes_helpers import ProcessSet
+    ps = ProcessSet(node_env, tmp_path)
+    yield ps
+    left = ps.close()
+    assert not left, f"processes left on domain {ps.domain} after the test (killed now): {left}"
+
+
+@pytest.fixture
+def ros(node_env):
+    """An rclpy client node on the test's domain."""
+    from nodes_helpers import RosClient
+    client = RosClient(node_env)
+    yield client
+    client.close()

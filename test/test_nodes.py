@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nodes_helpers import (BIN, NODE_EXES, SUITE_EXES, CpuMeter, ProcessSet, RosClient, children_of, finite,
-                           fresh_ros_env, kill_pids, node_processes, proc_info, write_params)
+from nodes_helpers import (BIN, NODE_EXES, SUITE_EXES, CpuMeter, children_of, finite, kill_pids, node_processes,
+                           proc_info, write_params)
 
 pytest.importorskip("rclpy")
 
@@ -28,30 +28,7 @@ DT = 1e-3
 
 # --- fixtures -------------------------------------------------------------------------------
 
-@pytest.fixture
-def node_env(monkeypatch):
-    """A private ROS environment (conftest.private_ros_env, on a domain nothing else on this
-    machine uses now), applied to the test process too: run_experiment and the in-process
-    client read it from os.environ; monkeypatch restores it afterwards."""
-    env = fresh_ros_env()
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
-        monkeypatch.setenv(key, env[key])
-    return env
-
-
-@pytest.fixture
-def procs(node_env, tmp_path):
-    ps = ProcessSet(node_env, tmp_path)
-    yield ps
-    left = ps.close()
-    assert not left, f"processes left on domain {ps.domain} after the test (killed now): {left}"
-
-
-@pytest.fixture
-def ros(node_env):
-    client = RosClient(node_env)
-    yield client
-    client.close()
+# node_env, procs, ros: conftest.py
 
 
 def _no_leftovers(domain):

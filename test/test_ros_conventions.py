@@ -8,32 +8,12 @@ import time
 import numpy as np
 import pytest
 
-from nodes_helpers import ProcessSet, RosClient, fresh_ros_env, write_params
+from nodes_helpers import write_params
 
 pytest.importorskip("rclpy")
 
 
-@pytest.fixture
-def node_env(monkeypatch):
-    env = fresh_ros_env()
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
-        monkeypatch.setenv(key, env[key])
-    return env
-
-
-@pytest.fixture
-def procs(node_env, tmp_path):
-    ps = ProcessSet(node_env, tmp_path)
-    yield ps
-    left = ps.close()
-    assert not left, f"processes left on domain {ps.domain} after the test (killed now): {left}"
-
-
-@pytest.fixture
-def ros(node_env):
-    client = RosClient(node_env)
-    yield client
-    client.close()
+# node_env, procs, ros: conftest.py
 
 
 def _state(names, q, qd, ns):
