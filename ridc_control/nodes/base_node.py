@@ -17,7 +17,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ParamSpec", "mode_spec", "float_list", "SuiteNode", "NodeFailure", "HotLoop", "DeadlineLoop", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
+__all__ = ["ParamSpec", "mode_spec", "float_list", "SuiteNode", "NodeFailure", "HotLoop", "DeadlineLoop", "rt_specs", "run_node", "stamp_ns", "ns_to_stamp", "RELIABLE_1K", "TOPICS"]
 
 # Reliable and deep enough that a recorder or a slow reader loses nothing of a 1 kHz stream.
 RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -71,16 +71,23 @@ class HotLoop:
     This loop waits on the hot subscriptions only, takes their messages directly and calls the
     callbacks; every ``slow_period`` seconds, and whenever it has been idle for a wait, it lets a
     regular executor serve everything else (parameter services, timers, other subscriptions).
-    Callbacks run in this thread only, one at a time, in arrival order per subscription.
+    Callbacks run in this thread only, one at a time, in arrival order per subscription; during
+    a callback ``info`` is the message's rmw info (``source_timestamp`` [ns, wall clock], ...).
     """
 
-    def __init__(self, node, subscriptions, slow_period=0.01, wait_timeout=0.005):
+    max_batch = 100  # messages taken per subscription per call, then the loop looks at its flags
+
+    def __init__(self, node, subscriptions, slow_period=0.01, wait_timeout=0.005, executor=None):
         self.node = node
+        self.info = None
         self.subs = list(subscriptions)
         self.slow_period = slow_period
         self.wait_ns = int(wait_timeout * 1e9)
-        self.executor = SingleThreadedExecutor(context=node.context)
-        self.executor.add_node(node)
+        # a node belongs to one executor: a second HotLoop of the same node shares the first's
+        if executor is None:
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+        self.executor = executor
         self._ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle) if self.subs else None
         self._last_slow = 0.0
         self._monotonic = time.monotonic
@@ -102,13 +109,19 @@ class HotLoop:
         ready = ws.get_ready_entities("subscription")
         handled = 0
         if ready:
+            # At most max_batch messages per subscription per call, and none once a stop is
+            # requested: a publisher that keeps pace must not keep this loop (and the node) from
+            # looking at its stop flag and its deadline.
             for sub in self.subs:
                 if sub.handle.pointer in ready:
-                    while True:
+                    for _ in range(self.max_batch):
+                        if _STOP["requested"]:
+                            break
                         with sub.handle:
                             taken = sub.handle.take_message(sub.msg_type, sub.raw)
                         if taken is None:
                             break
+                        self.info = taken[1]
                         sub.callback(taken[0])
                         handled += 1
         if not serve_slow:
@@ -119,20 +132,44 @@ class HotLoop:
             self.executor.spin_once(timeout_sec=0)
         return handled
 
+    def take_all(self, sub) -> int:
+        """Handle the messages waiting on ``sub`` (one that is not waited on) without waiting."""
+        handled = 0
+        for _ in range(self.max_batch):
+            if _STOP["requested"]:
+                break
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                break
+            self.info = taken[1]
+            sub.callback(taken[0])
+            handled += 1
+        return handled
+
     def spin(self):
         ctx = self.node.context
         while ctx.ok() and not stop_requested():
             self.spin_once()
 
-    def take_until(self, deadline, spin_margin=250e-6):
-        """Handle hot messages as they come until the monotonic time ``deadline``; the last
-        ``spin_margin`` seconds are slept, since a wait set's timeout is coarser than a sleep."""
+    def take_until(self, deadline, spin=0.0, sleep_margin=250e-6):
+        """Handle hot messages as they come until the monotonic time ``deadline`` [s].
+
+        With ``spin`` > 0 [s] the wait ends ``spin`` before the deadline and the rest is spun
+        (sleep-then-spin: a SCHED_FIFO thread wakes 10-50 us late here, a spinning one on time).
+        Without, the last ``sleep_margin`` is slept, since a wait set's timeout is coarser than a
+        sleep. Returns early, without waiting, once a stop is requested."""
         mono = self._monotonic
-        while True:
+        margin = spin if spin > 0 else sleep_margin
+        while not _STOP["requested"]:
             remaining = deadline - mono()
-            if remaining <= spin_margin:
+            if remaining <= margin:
                 break
-            self.spin_once(int((remaining - spin_margin) * 1e9), serve_slow=False)
+            self.spin_once(int((remaining - margin) * 1e9), serve_slow=False)
+        if spin > 0:
+            while mono() < deadline:
+                pass
+            return
         remaining = deadline - mono()
         if remaining > 0:
             time.sleep(remaining)
@@ -161,24 +198,57 @@ def set_timer_slack(ns=1000):
         pass
 
 
+HIST_US, HIST_BINS = 50, 100
+HIST_SCALE = 1e6 / HIST_US
+
+
 class DeadlineLoop:
     """Call ``on_tick(k)`` at absolute deadlines start + k * period (no drift), handling the hot
     subscriptions while waiting and the node's other entities between ticks.
 
-    Statistics: ``periods_us`` (actual tick-to-tick times), ``overruns`` (ticks that ended after
-    the next deadline; the loop then skips the deadlines already passed).
+    ``spin`` [s]: the last part of each wait is spun, not slept (sleep-then-spin; 0 = sleep to
+    the deadline). ``after_tick``: called right after each tick, in its slack (the garbage
+    collection of a real-time node, :func:`realtime.collect_in_slack`).
+
+    Statistics: ``last_period_us`` (the last tick-to-tick time), ``overruns`` (ticks that ended
+    after the next deadline; the loop then skips the deadlines already passed).
     """
 
-    def __init__(self, node, subscriptions, period, on_tick, slow_period=0.05, hot=None):
+    def __init__(self, node, subscriptions, period, on_tick, slow_period=0.05, hot=None, spin=0.0,
+                 after_tick=None):
         self.node = node
         # parameters and services every 50 ms: each pass over them costs ~250 us here
         self.hot = hot or HotLoop(node, subscriptions, slow_period=slow_period)
         self.hot.slow_period = slow_period
         self.period = float(period)
         self.on_tick = on_tick
+        self.spin_s = float(spin)
+        self.after_tick = after_tick
         self.overruns = 0
         self.last_period_us = 0.0
         self.running = True
+        # where a late tick loses its time, without allocating per tick: histograms in 50 us
+        # bins (the last bin: 5 ms and more) of the wake-up lateness and of the tick's duration
+        self.late_hist = [0] * (HIST_BINS + 1)
+        self.tick_hist = [0] * (HIST_BINS + 1)
+        self.ticks = 0
+
+    def stats_line(self) -> str:
+        """One line for the node's log: ticks, overruns, lateness and tick duration p50/p99/max."""
+        def pct(h, q):
+            total, acc = sum(h), 0
+            for i, n in enumerate(h):
+                acc += n
+                if total and acc >= q * total:
+                    return f"{i * HIST_US}" if i < HIST_BINS else f">={HIST_BINS * HIST_US}"
+            return "-"
+
+        def top(h):
+            last = max((i for i, n in enumerate(h) if n), default=0)
+            return f"{(last + 1) * HIST_US}" if last < HIST_BINS else f">={HIST_BINS * HIST_US}"
+        return (f"{self.ticks} ticks, {self.overruns} overruns; wake-up lateness p50/p99/max "
+                f"{pct(self.late_hist, .5)}/{pct(self.late_hist, .99)}/{top(self.late_hist)} us, tick "
+                f"{pct(self.tick_hist, .5)}/{pct(self.tick_hist, .99)}/{top(self.tick_hist)} us (50 us bins)")
 
     def spin(self):
         set_timer_slack()
@@ -187,9 +257,12 @@ class DeadlineLoop:
         start = mono() + self.period
         k = 0
         last = None
+        after = self.after_tick
         while ctx.ok() and self.running and not self.node.loop_should_stop() and not stop_requested():
             deadline = start + k * self.period
-            self.hot.take_until(deadline)
+            self.hot.take_until(deadline, self.spin_s)
+            if stop_requested():
+                break
             now = mono()
             if last is not None:
                 self.last_period_us = (now - last) * 1e6
@@ -197,13 +270,35 @@ class DeadlineLoop:
             self.on_tick(k)
             k += 1
             end = mono()
+            self.ticks += 1
+            self.late_hist[min(HIST_BINS, int((now - deadline) * HIST_SCALE))] += 1
+            self.tick_hist[min(HIST_BINS, int((end - now) * HIST_SCALE))] += 1
             if end > start + k * self.period:
                 self.overruns += 1
                 k = int((end - start) / self.period) + 1
+            if after is not None:
+                after()
             # parameters, services, timers: right after a tick, where the slack is
             if end - self.hot._last_slow > self.hot.slow_period:
                 self.hot._last_slow = end
                 self.hot.executor.spin_once(timeout_sec=0)
+
+
+def rt_specs(priority: int) -> list:
+    """The ``rt.*`` parameters of a node whose realtime-mode loop runs at SCHED_FIFO ``priority``
+    by default (ros2_control's controller_manager: ``thread_priority`` 50, ``cpu_affinity``,
+    ``lock_memory``). Read at start; they take effect in realtime mode only."""
+    return [
+        ParamSpec("rt.priority", int(priority), "realtime mode: SCHED_FIFO priority of the node's threads "
+                  "(1-99; 0 = normal scheduling, none of the rt.* set-up)", read_only=True, low=0, high=99),
+        ParamSpec("rt.cpu", -1, "realtime mode: CPU to pin the node's threads to; -1 = no pinning",
+                  read_only=True, low=-1, high=1023),
+        ParamSpec("rt.lock_memory", True, "realtime mode: lock the process's memory (mlockall)", read_only=True),
+        ParamSpec("rt.freeze_gc", True, "realtime mode: gc.freeze() after start-up, automatic collection off; "
+                  "the loop collects between ticks", read_only=True),
+        ParamSpec("rt.spin_us", 100.0, "realtime mode, with rt.priority > 0: spin (not sleep) this long before "
+                  "each deadline [us]", read_only=True, low=0.0, high=1e4),
+    ]
 
 
 def mode_spec(what: str) -> ParamSpec:
@@ -322,6 +417,22 @@ class SuiteNode(Node):
 
     def shutdown_hook(self):
         """Called once before the node is destroyed (flush, final status)."""
+
+    def setup_realtime(self):
+        """Apply this node's ``rt.*`` parameters to its process (call at the start of the
+        realtime loop, after every entity exists, so that the middleware's threads are covered).
+        Logs what was set, or one warning naming what was refused; never raises for a refusal.
+        Returns ``(spin seconds for DeadlineLoop, after-tick callback or None)``."""
+        from .realtime import RtSettings, collect_in_slack, configure
+        p = self.params()
+        settings = RtSettings.from_params(p)
+        self.rt_result = res = configure(settings)
+        if res.problems:
+            self.get_logger().warning(res.warning())
+        elif settings.priority > 0:
+            self.get_logger().info(f"real-time: {res.summary()} (priority {settings.priority})")
+        spin = p.get("rt.spin_us", 0.0) * 1e-6 if res.fifo else 0.0
+        return spin, (collect_in_slack() if res.gc_frozen else None)
 
     def fail(self, reason: str):
         """Log ``reason`` as an error and end the node with exit status 1."""

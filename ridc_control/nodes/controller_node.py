@@ -14,7 +14,13 @@ with the reason if that fails, and takes effect at the next control step. Theta^
 when the new law has the same fuzzy basis. ``~/reset_adaptation`` (std_srvs/Trigger) zeroes it.
 
 Modes: ``lockstep`` acts once per /joint_states sample, with the desired sample of the same
-stamp; ``realtime`` runs its own loop at 1/dt on absolute deadlines using the latest messages.
+stamp; ``realtime`` acts as soon as each /joint_states sample arrives (the plant's fixed-rate
+tick sets the rate), with the newest desired sample, so that state -> command latency is one
+compute time; it commands zero torque once the state or the desired sample is older than
+``state_timeout``. A period without a state, or a state superseded before it was answered,
+counts as an overrun. In realtime mode the loop runs
+under SCHED_FIFO (``rt.*`` parameters, :mod:`.realtime`); latency_us is then measured from the
+state's publication (its DDS source timestamp) to the command's.
 """
 from __future__ import annotations
 
@@ -29,7 +35,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, run_node, stamp_ns
+from .base_node import (RELIABLE_1K, TOPICS, HotLoop, ParamSpec, float_list, mode_spec, rt_specs, SuiteNode,
+                        run_node, stamp_ns, stop_requested)
 from ..laws import LAWS
 from ..scenario import build_law, load_scenario
 
@@ -73,7 +80,12 @@ def controller_specs(d):
         ParamSpec("state_timeout", 0.05, "realtime: a state or desired sample older than this [s] -> zero torque",
                   low=1e-4, high=1e4),
         ParamSpec("publish_internals", True, "publish /controller/internals every step"),
-    ]
+    ] + rt_specs(RT_PRIORITY)
+
+
+# SCHED_FIFO priority in realtime mode: the controller and the plant outrank the trajectory (45),
+# the recorder (40) and the launcher; 50 is ros2_control's controller_manager default.
+RT_PRIORITY = 50
 
 
 class ControllerNode(SuiteNode):
@@ -225,13 +237,64 @@ class ControllerNode(SuiteNode):
     def spin(self):
         if self.mode == "lockstep":
             return super().spin()
-        self.rt_loop = DeadlineLoop(self, self._subs, self.law.dt, self.realtime_tick)
-        self.rt_loop.spin()
+        self._realtime_loop()
 
-    def realtime_tick(self, k):
+    def on_state_realtime(self, msg):
+        """Realtime: keep the newest state, its age counted from its publication (rmw source
+        timestamp, wall clock) rather than from its receipt."""
+        info = self._hot.info
+        if self._new_state and self.state is not None:
+            self.overruns += 1  # the previous state was superseded before it was answered
+        self.on_state(msg)
+        if self.state is not None and self.state[0] == stamp_ns(msg.header.stamp):
+            src = info.get("source_timestamp") if info else None
+            if src:
+                ns, q, qd, t_recv = self.state
+                self.state = (ns, q, qd, t_recv - max(0.0, (time.time_ns() - src) * 1e-9))
+            self._new_state = True
+
+    def _realtime_loop(self):
+        """Step on each arriving state, waking only for states (the desired samples are taken
+        when a state arrives); serve parameters and services every 50 ms, after a step. Without
+        a new state there is nothing to step on (the plant holds the last command): once the
+        state is older than ``state_timeout``, command zero torque, once, and say why."""
+        state_sub, desired_sub = self._subs
+        state_sub.callback = self.on_state_realtime
+        self._new_state = False
+        self._hot = hot = HotLoop(self, [state_sub], slow_period=0.05)
+        _spin, after = self.setup_realtime()
+        ctx = self.context
+        mono = time.monotonic
+        dt = self.law.dt
+        last_step = None
+        zeroed = False
+        while ctx.ok() and not stop_requested():
+            hot.spin_once(int(dt * 1e9), serve_slow=False)
+            now = mono()
+            if self._new_state:
+                self._new_state = False
+                hot.take_all(desired_sub)
+                if last_step is not None:
+                    self.period_us = (now - last_step) * 1e6
+                    if now - last_step > 1.5 * dt:
+                        self.overruns += 1  # a period without a state: the plant or its delivery was late
+                last_step = now
+                zeroed = False
+                self.realtime_tick()
+                if after is not None:
+                    after()
+                now = mono()
+            elif not zeroed and self.state is not None and now - self.state[3] > self._limits[2]:
+                zeroed = True
+                self.period_us = 0.0
+                self.realtime_tick()  # stale: zero torque
+            if now - hot._last_slow > hot.slow_period:
+                hot._last_slow = now
+                hot.info = None  # a state the executor hands over comes without its info
+                hot.executor.spin_once(timeout_sec=0)
+
+    def realtime_tick(self):
         """One control step on the latest samples; stale or missing input -> zero torque."""
-        loop = self.rt_loop
-        self.period_us, self.overruns = loop.last_period_us, loop.overruns
         st, des = self.state, self.latest_desired
         if st is None or des is None:
             return

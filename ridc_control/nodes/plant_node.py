@@ -31,7 +31,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from .base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
-                                    float_list, mode_spec, ns_to_stamp, run_node, stop_requested)
+                                    float_list, mode_spec, ns_to_stamp, rt_specs, run_node, stop_requested)
 from ..scenario import build_plant, initial_state, load_scenario
 
 STATUS_FIELDS = ("stamp", "step", "dropped_commands", "done", "paused")
@@ -75,7 +75,11 @@ def plant_specs(defaults: dict):
         ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0 (may lie up to a minute "
                   "ahead: stepping starts then); 0 = when the run starts",
                   low=0.0, high=1e10),
-    ]
+    ] + rt_specs(RT_PRIORITY)
+
+
+# realtime mode: SCHED_FIFO priority; as high as the controller's (base_node.rt_specs)
+RT_PRIORITY = 50
 
 
 class PlantNode(SuiteNode):
@@ -281,9 +285,18 @@ class PlantNode(SuiteNode):
     def spin(self):
         hot = HotLoop(self, self.hot_subscriptions)
         ctx = self.context
+        if self.mode == "realtime":
+            # The realtime loop does not wake for commands: it takes the newest at each tick
+            # (one wake-up per period instead of two).
+            ticker = HotLoop(self, [], executor=hot.executor)
+            spin, after = self.setup_realtime()
         while ctx.ok() and not stop_requested():
             if self.mode == "realtime" and self.started and not self.done:
-                DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=hot).spin()
+                self._ticker = ticker
+                loop = DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=ticker, spin=spin,
+                                    after_tick=after)
+                loop.spin()
+                self.get_logger().info(f"realtime loop: {loop.stats_line()}")
             else:
                 hot.spin_once()
 
@@ -293,6 +306,7 @@ class PlantNode(SuiteNode):
     def on_realtime_tick(self, _k):
         if not self.started or self.done:
             return
+        self._ticker.take_all(self.cmd_sub)
         now = time.monotonic()
         if now < self.t0_mono:
             return

@@ -64,6 +64,8 @@ KNOWN_TYPES = {
 }
 DEFAULT_TOPICS = list(KNOWN_TYPES)
 _CLOCK = struct.Struct("<iI").unpack_from
+# SCHED_FIFO priority: below the controller and the plant (50) and the trajectory (45)
+RT_PRIORITY = 40
 _MAX_BATCH = 50_000   # messages per poll, so that one poll never starves the executor
 
 
@@ -169,6 +171,14 @@ class Recorder(Node):
         self.poll_period = self._declare("poll_period", 0.02, "s, how often the subscriptions are drained",
                                          ParameterType.PARAMETER_DOUBLE,
                                          floating_point_range=[FloatingPointRange(from_value=0.001, to_value=0.1)])
+        self.rt_priority = self._declare("rt.priority", RT_PRIORITY, "SCHED_FIFO priority of the recorder's threads "
+                                         "(1-99; 0 = normal scheduling): below the controller and the plant (50), "
+                                         "above CPU-bound work, so that it keeps up under load",
+                                         ParameterType.PARAMETER_INTEGER,
+                                         integer_range=[IntegerRange(from_value=0, to_value=99, step=1)])
+        self.rt_cpu = self._declare("rt.cpu", -1, "CPU to pin the recorder's threads to; -1 = no pinning",
+                                    ParameterType.PARAMETER_INTEGER,
+                                    integer_range=[IntegerRange(from_value=-1, to_value=1023, step=1)])
         topics = list(dict.fromkeys(str(t) for t in topics))
         for t in topics:
             if not t.startswith("/"):
@@ -390,7 +400,20 @@ class Recorder(Node):
         except Exception:
             print(f"[recorder] {msg}", file=sys.stderr, flush=True)
 
+    def setup_realtime(self):
+        """SCHED_FIFO at ``rt.priority`` for every thread (the DDS threads that queue the messages
+        too); the recorder wakes every poll_period, so it never spins. Memory is not locked and
+        the garbage collector stays on: the recorder's buffers grow and churn. One warning if
+        refused."""
+        from .realtime import RtSettings, configure
+        res = configure(RtSettings(priority=self.rt_priority, cpu=self.rt_cpu, lock_memory=False, freeze_gc=False))
+        if res.problems:
+            self.get_logger().warning(res.warning())
+        elif self.rt_priority > 0:
+            self.get_logger().info(f"real-time: {res.summary()} (priority {self.rt_priority})")
+
     def spin(self):
+        self.setup_realtime()
         executor = SingleThreadedExecutor(context=self.context)
         executor.add_node(self)
         try:

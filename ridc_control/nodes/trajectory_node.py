@@ -14,7 +14,8 @@ import time
 from rosgraph_msgs.msg import Clock
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, ns_to_stamp, run_node, stamp_ns
+from .base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, rt_specs, SuiteNode,
+                        ns_to_stamp, run_node, stamp_ns)
 from ..scenario import build_trajectory, load_scenario
 from ..trajectories import TRAJECTORIES
 
@@ -44,7 +45,11 @@ def trajectory_specs(d):
         ParamSpec("quintic.start", arr("quintic.start"), "start joint positions [rad]", low=-1e3, high=1e3),
         ParamSpec("quintic.goal", arr("quintic.goal"), "goal joint positions [rad]", low=-1e3, high=1e3),
         ParamSpec("quintic.move_time", f(d["quintic.move_time"]), "duration of the move [s]", low=1e-6, high=1e6),
-    ]
+    ] + rt_specs(RT_PRIORITY)
+
+
+# realtime mode: SCHED_FIFO priority, below the controller and the plant (50)
+RT_PRIORITY = 45
 
 
 class TrajectoryNode(SuiteNode):
@@ -101,7 +106,10 @@ class TrajectoryNode(SuiteNode):
     def spin(self):
         if self.mode == "lockstep":
             return super().spin()
-        DeadlineLoop(self, [], self._period, self.on_tick).spin()
+        spin, after = self.setup_realtime()
+        loop = DeadlineLoop(self, [], self._period, self.on_tick, spin=spin, after_tick=after)
+        loop.spin()
+        self.get_logger().info(f"realtime loop: {loop.stats_line()}")
 
     def on_tick(self, _k):
         ns = time.time_ns()

@@ -214,8 +214,7 @@ def loop_fields(loop: dict) -> dict:
         stats = loop.get(f"{name}_us")
         if stats:
             out[f"{name}_p50_us"], out[f"{name}_p99_us"] = stats["p50"], stats["p99"]
-            if name == "period":
-                out["period_max_us"] = stats["max"]
+            out[f"{name}_max_us"] = stats["max"]
     for key in ("overruns", "rate_achieved_hz", "control_steps"):
         if key in loop:
             out[key] = loop[key]

@@ -3,7 +3,8 @@
     ridc-bench core          control-step cost per law, plant-step cost, 20 s study run per law
     ridc-bench integrators   E_p vs the RK4 x1000 reference (cached) and wall time per integrator
     ridc-bench lockstep      node-suite steps/s vs a bare rclpy two-process round trip
-    ridc-bench realtime      1 kHz loop statistics vs a bare rclpy 1 kHz timer
+    ridc-bench realtime      1 kHz ffc with and without the real-time set-up and a bare rclpy
+                             timer, under two CPU-bound background processes and without
     ridc-bench all
 
 Prints tables; ``--json PATH`` also writes the figures. Nothing here asserts a target: the
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import subprocess
 import sys
@@ -162,23 +164,118 @@ def bench_lockstep(duration=10.0, round_trips=10000):
             "ratio_recorded": recorded / ceiling, "ratio_collected": collected / ceiling}
 
 
-def bench_realtime(seconds=60.0):
-    from .experiment import ExperimentConfig, run_experiment
-    env = _ros_env()
+REALTIME_KEYS = ("rate_achieved_hz", "period_p50_us", "period_p99_us", "period_max_us", "overruns",
+                 "latency_p50_us", "latency_p99_us", "latency_max_us")
+# the suite without the real-time set-up: every node at normal scheduling, sleeping to deadlines
+NO_RT = {node: {"rt.priority": 0} for node in ("plant", "controller", "trajectory")}
+
+
+class BackgroundLoad:
+    """``n`` CPU-bound processes at normal priority (``python -c "while True: pass"``), for a
+    ``with`` block: started on entry, killed on exit whatever happened (and, through
+    PR_SET_PDEATHSIG, when this process dies without running its exit code)."""
+
+    def __init__(self, n=2):
+        self.n = n
+        self.procs = []
+
+    def __enter__(self):
+        import ctypes
+        import signal
+
+        def die_with_parent():
+            ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        for _ in range(self.n):
+            self.procs.append(subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                                               preexec_fn=die_with_parent, stdin=subprocess.DEVNULL))
+        return self
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait()
+        self.procs = []
+        return False
+
+
+def _bare_timer(seconds, env):
     out = subprocess.run([sys.executable, "-m", "ridc_control.nodes.bench_node", "timer", str(seconds)], env=env,
                          capture_output=True, text=True, timeout=seconds + 60)
-    bare = json.loads(out.stdout.strip().splitlines()[-1])
-    summary = run_experiment(ExperimentConfig(law="ffc", mode="realtime", duration=seconds, quiet=True))
-    keys = ("rate_achieved_hz", "period_p50_us", "period_p99_us", "period_max_us", "overruns")
-    print(f"\n## Realtime at 1 kHz over {seconds:g} s (ffc)")
-    print("| figure | bare rclpy timer | controller loop |\n|---|---|---|")
-    for k in keys:
-        print(f"| {k} | {bare.get(k, float('nan')):.6g} | {summary.get(k, float('nan')):.6g} |")
-    for k in ("latency_p50_us", "latency_p99_us", "dropped_commands"):
-        print(f"| {k} | - | {summary.get(k, float('nan')):.6g} |")
-    print("\ntargets: rate within 0.5% of 1000 Hz, p99 |period - 1 ms| <= 100 us, p99 latency <= 1 ms")
-    summary.pop("arrays", None)
-    return {"bare_timer": bare, "controller": {k: summary.get(k) for k in keys + ("latency_p50_us", "latency_p99_us")}}
+    try:
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        return {"error": (out.stderr or out.stdout).strip()[-300:]}
+
+
+def _suite(seconds, overrides):
+    from .experiment import ExperimentConfig, ExperimentError, run_experiment
+    try:
+        s = run_experiment(ExperimentConfig(law="ffc", mode="realtime", duration=seconds, quiet=True,
+                                            overrides=overrides))
+    except ExperimentError as exc:
+        return {"error": str(exc).splitlines()[0]}
+    s.pop("arrays", None)
+    return {k: s.get(k) for k in REALTIME_KEYS + ("E_p_steady", "dropped_commands", "samples")}
+
+
+def bench_realtime(seconds=60.0, loads=(2, 0)):
+    """``seconds`` of ffc at 1 kHz with and without the real-time set-up, and a bare rclpy timer,
+    each with ``n`` CPU-bound background processes for each ``n`` in ``loads``. The steady E_p is
+    compared with the lockstep value (the offline loop, bit-for-bit the lockstep suite's)."""
+    import signal
+    summary, _ = run_one("ffc", "study", duration=seconds)
+    lock = summary["E_p_steady"]
+    rows = []
+    old_term = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        for n in loads:
+            with BackgroundLoad(n):
+                time.sleep(1.0)  # let the load settle
+                load0 = os.getloadavg()[0]
+                bare = _bare_timer(seconds, _ros_env())
+                rt = _suite(seconds, {})
+                plain = _suite(seconds, NO_RT)
+                load1 = os.getloadavg()[0]
+            for name, r in (("node suite, real-time set-up (SCHED_FIFO)", rt),
+                            ("node suite, normal scheduling", plain), ("bare rclpy timer", bare)):
+                rows.append(dict(r, config=name, load=n, loadavg=(load0, load1)))
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+    print(f"\n## Realtime at 1 kHz, ffc, {seconds:g} s per run; background load = CPU-bound processes "
+          f"at normal priority started by the benchmark ({os.cpu_count()} CPUs; load average at start/end "
+          "of each block in the last column)")
+    print("| load | configuration | rate (Hz) | period p50 / p99 / max (µs) | overruns | latency p50 / p99 / max (µs) "
+          "| steady E_p j1 / j2 (× lockstep) | load avg |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        if "error" in r:
+            print(f"| {r['load']} | {r['config']} | failed: {r['error']} | | | | | |")
+            continue
+        ep = r.get("E_p_steady")
+        ratio = " / ".join(f"{a:.4g} ({a / b:.3f})" for a, b in zip(ep, lock)) if ep and lock else "-"
+        print(f"| {r['load']} | {r['config']} | {fmt(r.get('rate_achieved_hz'), '.1f')} | "
+              f"{fmt(r.get('period_p50_us'), '.0f')} / {fmt(r.get('period_p99_us'), '.0f')} / "
+              f"{fmt(r.get('period_max_us'), '.0f')} | {fmt(r.get('overruns'), 'd')} | "
+              f"{fmt(r.get('latency_p50_us'), '.0f')} / {fmt(r.get('latency_p99_us'), '.0f')} / "
+              f"{fmt(r.get('latency_max_us'), '.0f')} | {ratio} | {r['loadavg'][0]:.1f} / {r['loadavg'][1]:.1f} |")
+    if lock is None:
+        print(f"\n(no steady window in {seconds:g} s: steady E_p starts at one trajectory period)")
+        lock = [math.nan, math.nan]
+    print(f"\nlockstep steady E_p: {lock[0]:.5g} / {lock[1]:.5g}. Targets under load: rate >= 999 Hz, "
+          "period p99 <= 1,100 µs, latency p99 <= 1,000 µs, steady E_p within 10 % of lockstep.")
+    loaded = [r for r in rows if r["load"] and r["config"].startswith("node suite, real") and "error" not in r]
+    for r in loaded:
+        ep = r.get("E_p_steady") or [math.inf, math.inf]
+        checks = {"rate >= 999 Hz": (r.get("rate_achieved_hz") or 0) >= 999,
+                  "period p99 <= 1100 us": (r.get("period_p99_us") or math.inf) <= 1100,
+                  "latency p99 <= 1000 us": (r.get("latency_p99_us") or math.inf) <= 1000,
+                  "steady E_p within 10 %": all(abs(a / b - 1) <= 0.10 for a, b in zip(ep, lock))}
+        print("under load: " + ", ".join(f"{k}: {'met' if ok else 'NOT met'}" for k, ok in checks.items()))
+    return {"lockstep_E_p_steady": lock, "rows": rows}
 
 
 def main(argv=None):
@@ -187,6 +284,8 @@ def main(argv=None):
     ap.add_argument("--reference-substeps", type=int, default=1000)
     ap.add_argument("--lockstep-duration", type=float, default=10.0)
     ap.add_argument("--realtime-seconds", type=float, default=60.0)
+    ap.add_argument("--realtime-loads", default="2,0",
+                    help="background CPU-bound processes per block, comma-separated (default 2,0)")
     ap.add_argument("--json", help="write the measured figures as JSON")
     args = ap.parse_args(argv)
     out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0], "time": time.ctime()}}
@@ -199,7 +298,8 @@ def main(argv=None):
         elif what == "lockstep":
             out["lockstep"] = bench_lockstep(args.lockstep_duration)
         else:
-            out["realtime"] = bench_realtime(args.realtime_seconds)
+            out["realtime"] = bench_realtime(args.realtime_seconds,
+                                             tuple(int(x) for x in args.realtime_loads.split(",") if x.strip()))
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2, default=float))
     return 0

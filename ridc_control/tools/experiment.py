@@ -169,7 +169,7 @@ def _nest(flat: dict) -> dict:
 
 def _coerce_floats(flat: dict) -> dict:
     """YAML reads 100 as an int; the nodes declare doubles. Ints stay ints only where declared so."""
-    int_params = {"substeps", "expect_subscribers"}
+    int_params = {"substeps", "expect_subscribers", "rt.priority", "rt.cpu"}
     out = {}
     for k, v in flat.items():
         if k in int_params or isinstance(v, (bool, str)):
