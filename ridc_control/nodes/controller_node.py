@@ -30,6 +30,7 @@ import sys
 import time
 
 import numpy as np
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -99,8 +100,12 @@ class ControllerNode(SuiteNode):
         self._pending = None
         self.pub_cmd = self.create_publisher(Float64MultiArray, TOPICS["commands"], RELIABLE_1K)
         self.pub_int = self.create_publisher(Float64MultiArray, TOPICS["internals"], RELIABLE_1K)
+        # realtime: only the newest desired sample is used, and it is taken when a state arrives,
+        # so its queue keeps one (a deep one would hold a backlog to work through at the start)
+        desired_qos = RELIABLE_1K if self.mode == "lockstep" else QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE)
         subs = [self.create_subscription(JointState, TOPICS["joint_states"], self.on_state, RELIABLE_1K),
-                self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, RELIABLE_1K)]
+                self.create_subscription(JointTrajectory, TOPICS["desired"], self.on_desired, desired_qos)]
         self._subs = subs
         self.hot_subscriptions = subs if self.mode == "lockstep" else []
         self.create_service(Trigger, "~/reset_adaptation", self.on_reset_adaptation)

@@ -30,7 +30,7 @@ import gc
 import os
 from dataclasses import dataclass, field
 
-__all__ = ["RtSettings", "RtResult", "configure", "thread_policy", "collect_in_slack", "GRANT_HINT"]
+__all__ = ["RtSettings", "RtResult", "configure", "restore", "thread_policy", "collect_in_slack", "GRANT_HINT"]
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
 
@@ -67,6 +67,7 @@ class RtResult:
 
     fifo: bool = False
     threads: list = field(default_factory=list)
+    previous: dict = field(default_factory=dict)   # tid -> (policy, priority) before configure
     locked: bool = False
     pinned: bool = False
     gc_frozen: bool = False
@@ -129,10 +130,12 @@ def configure(settings: RtSettings) -> RtResult:
     try:
         for tid in _thread_ids():
             try:
+                before = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
                 os.sched_setscheduler(tid, os.SCHED_FIFO, param)
             except ProcessLookupError:
                 continue  # a thread that ended meanwhile
             res.threads.append(tid)
+            res.previous[tid] = before
         res.fifo = True
     except OSError as exc:
         res.problems.append(_why(exc, f"SCHED_FIFO priority {settings.priority}"))
@@ -165,6 +168,17 @@ def _rlimit_memlock():
         return "unlimited" if soft == resource.RLIM_INFINITY else f"{soft // 1024} KiB"
     except (ImportError, OSError, AttributeError):
         return "unknown"
+
+
+def restore(res: RtResult):
+    """Put the threads :func:`configure` changed back to their previous policy (a process that
+    goes on with other work after its real-time part, e.g. the launcher inside a test run)."""
+    for tid, (policy, prio) in res.previous.items():
+        try:
+            os.sched_setscheduler(tid, policy, os.sched_param(prio))
+        except OSError:
+            pass
+    res.previous, res.threads, res.fifo = {}, [], False
 
 
 def thread_policy(tid: int = 0, pid: int | None = None) -> tuple:

@@ -39,6 +39,9 @@ __all__ = ["ExperimentConfig", "ExperimentError", "run_experiment", "resolve_exe
 SUITE = (("plant", "plant_node"), ("trajectory", "trajectory_node"), ("controller", "controller_node"))
 
 
+LAUNCHER_RT_PRIORITY = 30   # realtime mode: SCHED_FIFO priority of the launcher's monitor
+
+
 class ExperimentError(RuntimeError):
     """The experiment could not run or a node failed; the message says which and why."""
 
@@ -128,6 +131,18 @@ def ros_environment(domain_id=None) -> dict:
     # from ~840 to ~1,100 steps/s over the asynchronous default (bench: ridc-bench lockstep).
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
     return env
+
+
+def _node_env(env, node, mode) -> dict:
+    """The environment of one node. Realtime: asynchronous publishing (unless the user set
+    RMW_FASTRTPS_PUBLICATION_MODE). Measured here under SCHED_FIFO: a synchronous publish blocked
+    the controller's loop for 2.5-3 ms once a second (Fast DDS's periodic writer work), two
+    missed periods each time, and the plant's now and then (998-999 Hz); asynchronous, the suite
+    made 1,000.0 Hz (ridc-bench realtime). Lockstep keeps synchronous publishing, which is faster
+    there (ros_environment)."""
+    if mode != "realtime" or "RMW_FASTRTPS_PUBLICATION_MODE" in os.environ:
+        return env
+    return dict(env, RMW_FASTRTPS_PUBLICATION_MODE="ASYNCHRONOUS")
 
 
 def resolve_executable(name, env=None) -> list:
@@ -247,6 +262,14 @@ class _Monitor:
             hot.append(self.node.create_subscription(Float64MultiArray, TOPICS["internals"], self._on_internals,
                                                      RELIABLE_1K))
         self.loop = HotLoop(self.node, hot)
+        self.rt = None
+        if mode == "realtime":
+            # below the suite's loops (controller, plant 50; trajectory 45; recorder 40) and above
+            # CPU-bound work, so that the samples are taken as they come under load
+            from ..nodes.realtime import RtSettings, configure
+            self.rt = configure(RtSettings(priority=LAUNCHER_RT_PRIORITY, lock_memory=False, freeze_gc=False))
+            if self.rt.problems:
+                print(f"ridc-experiment: warning: {self.rt.warning()}", file=sys.stderr)
 
     def _on_status(self, msg):
         if self.status_fields is None and msg.layout.dim:
@@ -274,8 +297,11 @@ class _Monitor:
         self.internals.append(tuple(msg.data))
 
     def spin(self, seconds):
-        """Handle what arrives within ``seconds``; returns the number of samples handled."""
-        return self.loop.spin_once(int(seconds * 1e9))
+        """Sleep ``seconds``, then handle what has arrived (one wake-up per call, not one per
+        sample: the launcher must not take the suite's CPU in the hot second); returns the number
+        of samples handled."""
+        time.sleep(seconds)
+        return self.loop.spin_once(0)
 
     def drain(self, quiet_for=0.2, limit=10.0):
         """Handle samples still in flight until no /joint_states sample arrived for ``quiet_for``
@@ -333,6 +359,9 @@ class _Monitor:
     def close(self):
         self.node.destroy_node()
         self.rclpy.try_shutdown()
+        if self.rt is not None:
+            from ..nodes.realtime import restore
+            restore(self.rt)
 
 
 def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
@@ -408,7 +437,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         for node, exe in suite:
             extra = ["-p", "use_sim_time:=true"] if use_sim and node != "plant" else []
             cmd = resolve_executable(exe, env) + ["--ros-args", "--params-file", str(params_file)] + extra
-            procs.append(_Proc(node, exe, cmd, env, log_dir / f"{node}.log"))
+            procs.append(_Proc(node, exe, cmd, _node_env(env, node, cfg.mode), log_dir / f"{node}.log"))
         monitor = _Monitor(cfg.mode, collect)
         # 1. wait for the graph: every node up, and the plant's readers matched
         t_end = time.monotonic() + cfg.startup_timeout
