@@ -631,31 +631,48 @@ def test_realtime_experiment_smoke(node_env, tmp_path):
 
 
 def test_realtime_node_exits_0_on_sigint_while_taking_messages(procs, ros):
-    """Regression (the bug fixed in commit 4078965): a SIGINT landing while HotLoop was inside
-    rclpy's take_message raised KeyboardInterrupt inside pybind11's message conversion, which
-    turned it into RuntimeError('Unable to convert call argument ...'): traceback, exit 1 (seen at
-    the end of realtime runs). A realtime controller_node busy taking large /desired_state
-    messages is SIGINTed three times; the old code failed about 85 % of such tries."""
+    """A node must stop within bounded time of SIGINT whatever arrives, with status 0.
+
+    Two regressions: (1) commit 4078965: a SIGINT landing while HotLoop was inside rclpy's
+    take_message raised KeyboardInterrupt inside pybind11's message conversion, which turned it
+    into RuntimeError('Unable to convert call argument ...'): traceback, exit 1. (2) HotLoop kept
+    taking while a publisher kept pace and never looked at the stop flag: the node did not stop
+    until the publisher did (issue 9, item 11). A realtime controller_node is flooded with large
+    /joint_states and /desired_state messages faster than it can take them (each takes
+    milliseconds to convert, so the node is nearly always inside take_message) and SIGINTed three
+    times while the flood goes on; it must exit 0 each time, within 20 s (well under one here;
+    the old loop never stopped while the flood lasted)."""
+    from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-    pub = ros.publisher("/desired_state", JointTrajectory)
-    # 100k joint names: converting one message to Python takes milliseconds, so the node's main
-    # thread is nearly always inside take_message when the signal arrives
-    msg = JointTrajectory(joint_names=["j"] * 100_000, points=[JointTrajectoryPoint(
+    pub_d = ros.publisher("/desired_state", JointTrajectory)
+    pub_s = ros.publisher("/joint_states", JointState)
+    # 20k joint names: converting one message to Python takes about a millisecond; at ~160 kB it
+    # still goes through the shared-memory transport, which sends it in a fraction of that
+    names = ["j"] * 20_000
+    desired = JointTrajectory(joint_names=names, points=[JointTrajectoryPoint(
         positions=[0.0, 0.0], velocities=[0.0, 0.0], accelerations=[0.0, 0.0])])
+    state = JointState(name=names, position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+    # published pre-serialized: sending is a copy, taking is a conversion of 100k strings, so the
+    # flood outpaces the node (the old loop then never returned to look at its stop flag)
+    from rclpy.serialization import serialize_message
+    state, desired = serialize_message(state), serialize_message(desired)
     outcomes = []
     for attempt in range(3):
         ctrl = procs.node("controller_node", None, "-p", "mode:=realtime", log_name=f"controller{attempt}.log")
         assert ctrl.wait_for_output(r"controller ready", 60.0), ctrl.text()
-        assert ros.spin_until(lambda: pub.get_subscription_count() >= 1, 30.0, [ctrl]), "no /desired_state reader"
+        assert ros.spin_until(lambda: pub_d.get_subscription_count() >= 1 and pub_s.get_subscription_count() >= 1,
+                              30.0, [ctrl]), "no /desired_state or /joint_states reader"
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
-            pub.publish(msg)
+            pub_s.publish(state)
+            pub_d.publish(desired)
         os.killpg(ctrl.pid, signal.SIGINT)
         end = time.monotonic() + 20.0
         while ctrl.popen.poll() is None and time.monotonic() < end:
-            pub.publish(msg)
+            pub_s.publish(state)
+            pub_d.publish(desired)
         code = ctrl.popen.poll()
-        assert code is not None, "controller_node did not exit within 20 s of SIGINT"
+        assert code is not None, "controller_node did not exit within 20 s of SIGINT while flooded"
         outcomes.append(code)
         assert code == 0, f"controller_node exited {code} on SIGINT (try {attempt + 1}):\n{ctrl.text()[-2000:]}"
     assert outcomes == [0] * 3

@@ -2,6 +2,7 @@
 test/suite_publisher.py is recorded without loss, opens in rosbags and mcap/mcap_ros2 with the
 published values, survives SIGKILL up to its last flush, and reports bad parameters clearly."""
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -73,8 +74,8 @@ def recorders():
         r.kill()
 
 
-def publish(env, *args, timeout=120):
-    out = subprocess.run([sys.executable, str(PUBLISHER), *args], env=env, capture_output=True,
+def publish(env, *args, timeout=120, prefix=()):
+    out = subprocess.run([*prefix, sys.executable, str(PUBLISHER), *args], env=env, capture_output=True,
                          text=True, timeout=timeout)
     assert out.returncode == 0, out.stdout + out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])["published"]
@@ -159,9 +160,19 @@ def test_lockstep_recording_is_complete_and_readable_everywhere(tmp_path, record
     assert np.all(js["publish_time_ns"] > 1e18)   # source timestamps: wall clock
 
 
+def _fifo_permitted():
+    return subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, os.SCHED_FIFO, "
+                           "os.sched_param(1))"]).returncode == 0
+
+
 def test_realtime_sigterm_discovery_and_sigkill(tmp_path, recorders, ros_env):
     """Two recorders of one realtime stream: A (plus a topic of unknown type) stops with
-    SIGTERM; B is SIGKILLed and still yields everything up to its last flush."""
+    SIGTERM; B is SIGKILLed and still yields everything up to its last flush. Under realtime
+    mode's priorities where permitted: the recorders at their SCHED_FIFO 40, the 1 kHz publisher
+    at 50 like the plant and the controller; neither loses a message."""
+    from ridc_control.nodes.realtime import thread_policy
+    from ridc_control.nodes.recorder_node import RT_PRIORITY
+    fifo = _fifo_permitted()
     import rclpy
     from std_msgs.msg import String
     rec_a = Recorder(tmp_path, ros_env, tmp_path / "a", topics=SUITE + ["/extra/notes", "/extra/lossy"])
@@ -170,6 +181,13 @@ def test_realtime_sigterm_discovery_and_sigkill(tmp_path, recorders, ros_env):
     rec_a.wait_ready()
     rec_b.wait_ready()
     assert "waiting for the types of /extra/notes, /extra/lossy" in rec_a.text()
+    if fifo:
+        for rec in (rec_a, rec_b):
+            deadline = time.monotonic() + 20
+            while "real-time: SCHED_FIFO" not in rec.text():
+                assert time.monotonic() < deadline and rec.proc.poll() is None, rec.text()
+                time.sleep(0.05)
+            assert thread_policy(rec.proc.pid, pid=rec.proc.pid) == ("SCHED_FIFO", RT_PRIORITY)
     rclpy.init()
     try:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -186,7 +204,8 @@ def test_realtime_sigterm_discovery_and_sigkill(tmp_path, recorders, ros_env):
             time.sleep(0.02)
         assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
         n = 1000
-        published = publish(ros_env, "--steps", str(n), "--rate", "1000", "--wait-subscribers", "2")
+        published = publish(ros_env, "--steps", str(n), "--rate", "1000", "--wait-subscribers", "2",
+                            prefix=("chrt", "-f", "50") if fifo and shutil.which("chrt") else ())
         node.destroy_node()
     finally:
         rclpy.try_shutdown()

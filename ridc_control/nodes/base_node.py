@@ -166,6 +166,8 @@ class HotLoop:
             if remaining <= margin:
                 break
             self.spin_once(int((remaining - margin) * 1e9), serve_slow=False)
+        if _STOP["requested"]:
+            return
         if spin > 0:
             while mono() < deadline:
                 pass
