@@ -96,7 +96,8 @@ class HotLoop:
         """Wait for hot messages (up to ``timeout_ns``), handle all that are there; serve the rest
         when due (and ``serve_slow``). Returns the number of hot messages handled."""
         if not self.subs:
-            time.sleep((self.wait_ns if timeout_ns is None else timeout_ns) * 1e-9)
+            # at most 10 ms at a time: the caller looks at its stop flag in between
+            time.sleep(min(self.wait_ns if timeout_ns is None else timeout_ns, 10_000_000) * 1e-9)
             if serve_slow:
                 self._last_slow = self._monotonic()
                 self.executor.spin_once(timeout_sec=0)
@@ -209,7 +210,7 @@ class DeadlineLoop:
     subscriptions while waiting and the node's other entities between ticks.
 
     ``spin`` [s]: the last part of each wait is spun, not slept (sleep-then-spin; 0 = sleep to
-    the deadline). ``after_tick``: called right after each tick, in its slack (the garbage
+    the deadline). ``start``: the first deadline (monotonic s), to keep a phase. ``after_tick``: called right after each tick, in its slack (the garbage
     collection of a real-time node, :func:`realtime.collect_in_slack`).
 
     Statistics: ``last_period_us`` (the last tick-to-tick time), ``overruns`` (ticks that ended
@@ -217,7 +218,7 @@ class DeadlineLoop:
     """
 
     def __init__(self, node, subscriptions, period, on_tick, slow_period=0.05, hot=None, spin=0.0,
-                 after_tick=None):
+                 after_tick=None, start=None):
         self.node = node
         # parameters and services every 50 ms: each pass over them costs ~250 us here
         self.hot = hot or HotLoop(node, subscriptions, slow_period=slow_period)
@@ -226,6 +227,7 @@ class DeadlineLoop:
         self.on_tick = on_tick
         self.spin_s = float(spin)
         self.after_tick = after_tick
+        self.start = start   # monotonic time of the first deadline (a phase to keep); None = one period on
         self.overruns = 0
         self.last_period_us = 0.0
         self.running = True
@@ -256,7 +258,7 @@ class DeadlineLoop:
         set_timer_slack()
         ctx = self.node.context
         mono = time.monotonic
-        start = mono() + self.period
+        start = mono() + self.period if self.start is None else self.start
         k = 0
         last = None
         after = self.after_tick

@@ -127,6 +127,7 @@ class PlantNode(SuiteNode):
 
     def apply(self, built, names, candidate):
         self.plant = built
+        self._rt_limits = None  # duration, command_timeout: re-read at the next realtime tick
         self.get_logger().info(f"plant parameters changed: {', '.join(names)}")
 
     # --- run control ----------------------------------------------------------------------
@@ -146,6 +147,7 @@ class PlantNode(SuiteNode):
         else:  # the realtime loop in spin() takes over; step 0 is at the epoch (maybe ahead)
             self.t0_mono = time.monotonic() + (self.epoch_ns * 1e-9 - time.time())
             self.last_cmd_wall = max(time.monotonic(), self.t0_mono)
+            self._rt_limits = None
         self.get_logger().info(f"run started ({self.mode}, duration {self.get_parameter('duration').value:g} s)")
 
     def on_start(self, request, response):
@@ -293,8 +295,12 @@ class PlantNode(SuiteNode):
         while ctx.ok() and not stop_requested():
             if self.mode == "realtime" and self.started and not self.done:
                 self._ticker = ticker
+                # ticks on the grid t0 + j dt of the run's time, so that each wakes on one step
+                # (an arbitrary phase near a step boundary made jitter skip and double steps)
+                now = time.monotonic()
+                first = self.t0_mono + max(0, math.ceil((now - self.t0_mono) / self.dt) + 1) * self.dt
                 loop = DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=ticker, spin=spin,
-                                    after_tick=after)
+                                    after_tick=after, start=first)
                 loop.spin()
                 self.get_logger().info(f"realtime loop: {loop.stats_line()}")
             else:
@@ -310,14 +316,15 @@ class PlantNode(SuiteNode):
         now = time.monotonic()
         if now < self.t0_mono:
             return
-        due = int((now - self.t0_mono) / self.dt)
-        n = self.n_steps()
+        due = int(round((now - self.t0_mono) / self.dt))  # the loop wakes on the grid, a little late
+        if getattr(self, "_rt_limits", None) is None:  # get_parameter per tick costs: read on change
+            self._rt_limits = (self.n_steps(), self.get_parameter("command_timeout").value)
+        n, timeout = self._rt_limits
         if n is not None:
             due = min(due, n)
         if due - self.k > 100:  # fell far behind (suspended?): skip ahead rather than burst
             self.get_logger().warning(f"realtime plant fell {due - self.k} steps behind; skipping ahead")
             self.k = due - 1
-        timeout = self.get_parameter("command_timeout").value
         tau = self.tau_cmd
         if now - self.last_cmd_wall > timeout:
             tau = np.zeros(self.n)
