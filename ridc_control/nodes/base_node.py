@@ -300,6 +300,8 @@ def rt_specs(priority: int) -> list:
         ParamSpec("rt.lock_memory", True, "realtime mode: lock the process's memory (mlockall)", read_only=True),
         ParamSpec("rt.freeze_gc", True, "realtime mode: gc.freeze() after start-up, automatic collection off; "
                   "the loop collects between ticks", read_only=True),
+        ParamSpec("rt.all_threads", True, "realtime mode: SCHED_FIFO for every thread of the process (the "
+                  "middleware's too); false: the loop thread only", read_only=True),
         ParamSpec("rt.spin_us", 100.0, "realtime mode, with rt.priority > 0: spin (not sleep) this long before "
                   "each deadline [us]", read_only=True, low=0.0, high=1e4),
     ]

@@ -53,11 +53,13 @@ class RtSettings:
     cpu: int = -1
     lock_memory: bool = True
     freeze_gc: bool = True
+    all_threads: bool = True   # False: the calling (loop) thread only, the middleware's threads stay as they are
 
     @classmethod
     def from_params(cls, p: dict) -> "RtSettings":
         return cls(priority=int(p.get("rt.priority", 0)), cpu=int(p.get("rt.cpu", -1)),
-                   lock_memory=bool(p.get("rt.lock_memory", True)), freeze_gc=bool(p.get("rt.freeze_gc", True)))
+                   lock_memory=bool(p.get("rt.lock_memory", True)), freeze_gc=bool(p.get("rt.freeze_gc", True)),
+                   all_threads=bool(p.get("rt.all_threads", True)))
 
 
 @dataclass
@@ -121,14 +123,16 @@ def configure(settings: RtSettings) -> RtResult:
         return res
     if settings.cpu >= 0:
         try:
-            for tid in _thread_ids():
+            for tid in _thread_ids():  # all threads: the middleware's work for the loop is on its CPU
                 os.sched_setaffinity(tid, {settings.cpu})
             res.pinned = True
         except OSError as exc:
             res.problems.append(f"CPU affinity {settings.cpu}: {os.strerror(exc.errno or 0)}")
     param = os.sched_param(int(settings.priority))
+    import threading
+    tids = _thread_ids() if settings.all_threads else [threading.get_native_id()]
     try:
-        for tid in _thread_ids():
+        for tid in tids:
             try:
                 before = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
                 os.sched_setscheduler(tid, os.SCHED_FIFO, param)
