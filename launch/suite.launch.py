@@ -69,6 +69,10 @@ def _suite(context):
         suite.insert(0, ("recorder", "recorder_node"))
     params_file = write_params_file(params, tempfile.mkstemp(prefix="ridc_suite_", suffix=".yaml")[1], namespace)
     use_sim = [{"use_sim_time": True}] if cfg.mode == "lockstep" else []
+    # lockstep: publishing from the caller's thread, ~30 % more steps/s; realtime: asynchronous,
+    # since a synchronous publish stalled the SCHED_FIFO loops for ms (ridc-bench lockstep, realtime)
+    publication = SetEnvironmentVariable("RMW_FASTRTPS_PUBLICATION_MODE", os.environ.get(
+        "RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS" if cfg.mode == "lockstep" else "ASYNCHRONOUS"))
     nodes = {}
     for name, exe in suite:
         nodes[name] = Node(package="ridc_control", executable=exe, name=name, namespace=namespace or None,
@@ -79,7 +83,7 @@ def _suite(context):
         on_exit=[EmitEvent(event=Shutdown(reason="the run is complete (plant_node exited)"))]))
     cleanup = RegisterEventHandler(OnShutdown(on_shutdown=[OpaqueFunction(
         function=lambda _ctx: os.path.exists(params_file) and os.remove(params_file))]))
-    return list(nodes.values()) + [end, cleanup]
+    return [publication] + list(nodes.values()) + [end, cleanup]
 
 
 def generate_launch_description():
@@ -87,8 +91,5 @@ def generate_launch_description():
         [DeclareLaunchArgument(k, default_value=v, description=d) for k, (v, d) in ARGS.items()]
         # the project's network rule: DDS traffic stays on this machine unless the user says otherwise
         + [SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                  os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")),
-           # publishing from the caller's thread: ~30 % more lockstep steps/s (ridc-bench lockstep)
-           SetEnvironmentVariable("RMW_FASTRTPS_PUBLICATION_MODE",
-                                  os.environ.get("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS"))]
+                                  os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))]
         + [OpaqueFunction(function=_suite)])

@@ -31,7 +31,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from .base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
-                                    float_list, mode_spec, ns_to_stamp, run_node, stop_requested)
+                                    float_list, mode_spec, ns_to_stamp, rt_specs, run_node, stop_requested)
 from ..scenario import build_plant, initial_state, load_scenario
 
 STATUS_FIELDS = ("stamp", "step", "dropped_commands", "done", "paused")
@@ -88,7 +88,11 @@ def plant_specs(defaults: dict):
         ParamSpec("epoch", 0.0, "realtime: wall-clock time [s since 1970] of t = 0 (may lie up to a minute "
                   "ahead: stepping starts then); 0 = when the run starts",
                   low=0.0, high=1e10),
-    ]
+    ] + rt_specs(RT_PRIORITY)
+
+
+# realtime mode: SCHED_FIFO priority; as high as the controller's (base_node.rt_specs)
+RT_PRIORITY = 50
 
 
 class PlantNode(SuiteNode):
@@ -142,6 +146,7 @@ class PlantNode(SuiteNode):
 
     def apply(self, built, names, candidate):
         self.plant = built
+        self._rt_limits = None  # duration, command_timeout: re-read at the next realtime tick
         self.get_logger().info(f"plant parameters changed: {', '.join(names)}")
 
     # --- run control ----------------------------------------------------------------------
@@ -161,6 +166,7 @@ class PlantNode(SuiteNode):
         else:  # the realtime loop in spin() takes over; step 0 is at the epoch (maybe ahead)
             self.t0_mono = time.monotonic() + (self.epoch_ns * 1e-9 - time.time())
             self.last_cmd_wall = max(time.monotonic(), self.t0_mono)
+            self._rt_limits = None
         self.get_logger().info(f"run started ({self.mode}, duration {self.get_parameter('duration').value:g} s)")
 
     def on_start(self, request, response):
@@ -353,15 +359,32 @@ class PlantNode(SuiteNode):
     def spin(self):
         hot = HotLoop(self, self.hot_subscriptions)
         ctx = self.context
+        if self.mode == "realtime":
+            # The realtime loop does not wake for commands: it takes the newest at each tick
+            # (one wake-up per period instead of two).
+            ticker = HotLoop(self, [], executor=hot.executor)
+            spin, after = self.setup_realtime()
         while ctx.ok() and not stop_requested():
             if self._exit_at is not None and time.monotonic() >= self._exit_at:
                 self.get_logger().info("exit_when_done: the run is complete, exiting")
                 return
             if self.mode == "realtime" and not self.done:
-                # before the run: the initial state held (brakes on), published at the loop
-                # rate with zero effort, as a robot's driver publishes from the start
+                self._ticker = ticker
                 self._rt_phase = self.started
-                DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=hot).spin()
+                if self.started:
+                    # ticks on the grid t0 + j dt of the run's time, so that each wakes on one step
+                    # (an arbitrary phase near a step boundary made jitter skip and double steps)
+                    now = time.monotonic()
+                    first = self.t0_mono + max(0, math.ceil((now - self.t0_mono) / self.dt) + 1) * self.dt
+                else:
+                    # before the run: the initial state held (brakes on), published at the loop
+                    # rate with zero effort, as a robot's driver publishes from the start
+                    first = None
+                loop = DeadlineLoop(self, None, self.dt, self.on_realtime_tick, hot=ticker, spin=spin,
+                                    after_tick=after, start=first)
+                loop.spin()
+                if self.started:
+                    self.get_logger().info(f"realtime loop: {loop.stats_line()}")
             else:
                 hot.spin_once()
 
@@ -371,20 +394,22 @@ class PlantNode(SuiteNode):
     def on_realtime_tick(self, _k):
         if self.done:
             return
+        self._ticker.take_all(self.cmd_sub)
         if not self.started:
             self._publish_state(time.time_ns())
             return
         now = time.monotonic()
         if now < self.t0_mono:
             return
-        due = int((now - self.t0_mono) / self.dt)
-        n = self.n_steps()
+        due = int(round((now - self.t0_mono) / self.dt))  # the loop wakes on the grid, a little late
+        if getattr(self, "_rt_limits", None) is None:  # get_parameter per tick costs: read on change
+            self._rt_limits = (self.n_steps(), self.get_parameter("command_timeout").value)
+        n, timeout = self._rt_limits
         if n is not None:
             due = min(due, n)
         if due - self.k > 100:  # fell far behind (suspended?): skip ahead rather than burst
             self.get_logger().warning(f"realtime plant fell {due - self.k} steps behind; skipping ahead")
             self.k = due - 1
-        timeout = self.get_parameter("command_timeout").value
         tau = self.tau_cmd
         if now - self.last_cmd_wall > timeout:
             tau = np.zeros(self.n)
