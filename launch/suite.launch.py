@@ -38,7 +38,8 @@ ARGS = {
 
 def _suite(context):
     from ridc_control.tools.experiment import (ExperimentConfig, ExperimentError, normalize_namespace,
-                                               recorder_parameters, suite_parameters, write_params_file)
+                                               recorder_parameters, suite_clock, suite_parameters,
+                                               write_params_file)
     arg = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
     if arg["law"] not in ("idc", "afc", "ffc", "fbc"):
         raise ExperimentError(f"law:={arg['law']} is not one of idc, afc, ffc, fbc")
@@ -73,11 +74,14 @@ def _suite(context):
     # since a synchronous publish stalled the SCHED_FIFO loops for ms (ridc-bench lockstep, realtime)
     publication = SetEnvironmentVariable("RMW_FASTRTPS_PUBLICATION_MODE", os.environ.get(
         "RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS" if cfg.mode == "lockstep" else "ASYNCHRONOUS"))
+    # a suite in a namespace has its own simulated clock: two lockstep suites on one domain must
+    # not tick each other's trajectory and controller
+    clock = [("/clock", suite_clock(namespace))] if namespace else []
     nodes = {}
     for name, exe in suite:
         nodes[name] = Node(package="ridc_control", executable=exe, name=name, namespace=namespace or None,
                            parameters=[str(params_file)] + (use_sim if name != "plant" else []),
-                           output="screen", emulate_tty=True)
+                           remappings=clock, output="screen", emulate_tty=True)
     end = RegisterEventHandler(OnProcessExit(
         target_action=nodes["plant"],
         on_exit=[EmitEvent(event=Shutdown(reason="the run is complete (plant_node exited)"))]))

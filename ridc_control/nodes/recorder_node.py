@@ -180,6 +180,8 @@ class Recorder(Node):
         self.rt_cpu = self._declare("rt.cpu", -1, "CPU to pin the recorder's threads to; -1 = no pinning",
                                     ParameterType.PARAMETER_INTEGER,
                                     integer_range=[IntegerRange(from_value=-1, to_value=1023, step=1)])
+        # /clock as remapped for this node (a namespaced lockstep suite has its own clock)
+        self._clock_topic = self.resolve_topic_name("/clock")
         # relative names are the suite's, in the recorder's namespace (``-r __ns:=/arm1``)
         try:
             topics = list(dict.fromkeys(self.resolve_topic_name(str(t)) for t in topics))
@@ -208,12 +210,12 @@ class Recorder(Node):
             else:
                 self._pending.append(t)
         if self.sim_time:
-            if "/clock" not in self._entries:
-                self._add("/clock", KNOWN_TYPES["/clock"], record=False)   # for log times only
+            if self._clock_topic not in self._entries:
+                self._add(self._clock_topic, KNOWN_TYPES["/clock"], record=False)   # for log times only
             # rclpy's TimeSource subscription wakes the executor for every /clock message (~10 %
             # of a core at 1 kHz); the node clock follows the drained /clock stream instead.
             for sub in list(self.subscriptions):
-                if sub.topic_name == "/clock" and sub.callback_group is not self._group:
+                if sub.topic_name == self._clock_topic and sub.callback_group is not self._group:
                     self.destroy_subscription(sub)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -359,7 +361,7 @@ class Recorder(Node):
             self._sim_ns = self.get_clock().now().nanoseconds
         for recv, _n, entry, data, src, seq in batch:
             if sim:
-                if entry.topic == "/clock" and len(data) >= 12 and data[1] == 1:
+                if entry.topic == self._clock_topic and len(data) >= 12 and data[1] == 1:
                     sec, nsec = _CLOCK(data, 4)
                     self._sim_ns = sec * 1_000_000_000 + nsec
                 log_time = self._sim_ns

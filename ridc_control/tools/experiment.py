@@ -164,6 +164,14 @@ def normalize_namespace(namespace: str) -> str:
     return ns
 
 
+def suite_clock(namespace: str) -> str:
+    """The simulated clock of a lockstep suite: ``/clock``, or ``<namespace>/clock`` for a suite in
+    a namespace, so that two suites on one domain do not tick each other's nodes (the nodes'
+    ``/clock`` is remapped to it)."""
+    ns = normalize_namespace(namespace)
+    return f"{ns}/clock" if ns else "/clock"
+
+
 def ros_environment(domain_id=None) -> dict:
     """os.environ plus a private domain, localhost-only discovery and this package's prefix."""
     env = dict(os.environ)
@@ -311,14 +319,19 @@ class _Monitor:
         self.states, self.desired, self.internals = [], [], []
         self.internals_fields = None
         self.first_state_wall = self.last_state_wall = None
+        from rclpy.qos import QoSProfile
         from ..nodes.base_node import HotLoop
+        # The samples are received by DDS's own threads into the reader's queue, and taken from it
+        # by this (Python) thread: a queue of a minute at 1 kHz, so that a launcher starved of CPU
+        # for a while (a loaded machine) loses none of the lockstep stream it collects.
+        deep = QoSProfile(history=RELIABLE_1K.history, depth=60_000, reliability=RELIABLE_1K.reliability,
+                          durability=RELIABLE_1K.durability)
         hot = [self.node.create_subscription(Float64MultiArray, TOPICS["plant_status"], self._on_status, 10)]
         if collect:
-            hot.append(self.node.create_subscription(JointState, TOPICS["joint_states"], self._on_state, RELIABLE_1K))
-            hot.append(self.node.create_subscription(JointTrajectory, TOPICS["desired"], self._on_desired, RELIABLE_1K))
+            hot.append(self.node.create_subscription(JointState, TOPICS["joint_states"], self._on_state, deep))
+            hot.append(self.node.create_subscription(JointTrajectory, TOPICS["desired"], self._on_desired, deep))
         if mode == "realtime":
-            hot.append(self.node.create_subscription(Float64MultiArray, TOPICS["internals"], self._on_internals,
-                                                     RELIABLE_1K))
+            hot.append(self.node.create_subscription(Float64MultiArray, TOPICS["internals"], self._on_internals, deep))
         self.loop = HotLoop(self.node, hot)
         self.rt = None
         if mode == "realtime":
@@ -637,8 +650,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         suite = ((("recorder", "recorder_node"),) if cfg.record else ()) + SUITE
         for node, exe in suite:
             extra = ["-p", "use_sim_time:=true"] if use_sim and node != "plant" else []
-            if namespace:
-                extra += ["-r", f"__ns:={namespace}"]
+            if namespace:   # a suite of its own: its namespace, and its own simulated clock
+                extra += ["-r", f"__ns:={namespace}", "-r", f"/clock:={namespace}/clock"]
             cmd = resolve_executable(exe, env) + ["--ros-args", "--params-file", str(params_file)] + extra
             procs.append(_Proc(node, exe, cmd, _node_env(env, node, cfg.mode), log_dir / f"{node}.log"))
         monitor = _Monitor(cfg.mode, collect, namespace)
@@ -657,7 +670,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
             "plant": {tp(TOPICS["joint_states"]): 1 + rec + col, tp(TOPICS["plant_status"]): 1 + rec},
         }
         if cfg.mode == "lockstep":
-            need["plant"][TOPICS["clock"]] = 1 + rec
+            need["plant"][suite_clock(namespace)] = 1 + rec
         from std_srvs.srv import Trigger
         started = False
         while not started:
