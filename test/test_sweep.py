@@ -154,7 +154,7 @@ def test_summary_on_known_rows():
 
 def test_cli_writes_the_run_directory(tmp_path):
     path = tmp_path / "spec.yaml"
-    path.write_text(yaml.safe_dump(_spec(laws=["ffc", "fbc"])))
+    path.write_text(yaml.safe_dump(_spec(laws=["ffc", "fbc"], duration=0.9)))  # past the steady start
     out = tmp_path / "run"
     assert cli.main([str(path), "--samples", "3", "--seed", "5", "--out", str(out), "--workers", "1"]) == 0
     doc = json.loads((out / "summary.json").read_text())
@@ -187,14 +187,14 @@ def test_dask_cluster_gives_the_local_results():
 
 def test_report_rereads_a_run_directory(tmp_path, capsys):
     path = tmp_path / "spec.yaml"
-    path.write_text(yaml.safe_dump(_spec(laws=["ffc", "fbc"], samples=3)))
+    path.write_text(yaml.safe_dump(_spec(laws=["ffc", "fbc"], samples=3, duration=0.9)))
     out = tmp_path / "run"
     assert cli.main([str(path), "--out", str(out), "--workers", "1", "--no-plot"]) == 0
-    first = capsys.readouterr().out.split("\n\n")[:2]
+    first = [t.strip() for t in capsys.readouterr().out.split("\n\n")[:2]]
     before = json.loads((out / "summary.json").read_text())
     assert cli.main(["--report", str(out), "--no-plot"]) == 0
-    again = capsys.readouterr().out.split("\n\n")[:2]
-    assert again == first
+    again = [t.strip() for t in capsys.readouterr().out.split("\n\n")[:2]]
+    assert again == first and "| ffc | 0." in first[0]  # the same table, with numbers in it
     after = json.loads((out / "summary.json").read_text())
     assert after["laws"] == before["laws"] and after["pairs"] == before["pairs"] and after["runs"] == 6
     assert cli.main(["--report", str(tmp_path / "nothing")]) == 2
