@@ -109,7 +109,7 @@ class FuzzyBasis:
 
         ``z`` (m,) float array. Same operations in the same order (the batched simulator
         repeats them over a batch axis, ridc_control.batch)."""
-        d = np.subtract.outer(z * self._inv_scale_flat, self.centres)
+        d = (z * self._inv_scale_flat)[:, None] - self.centres  # ufunc.outer costs ~8 us a call
         if not self._near(z):
             np.clip(d, -1e150, 1e150, out=d)
         np.multiply(d, d, out=d)
@@ -236,15 +236,15 @@ class BoundEstimator:
         h = self._half
         o1 = mu[0]
         for row in mu[1:h]:
-            o1 = np.multiply.outer(o1, row).ravel()
+            o1 = (o1[:, None] * row).ravel()
         o2 = mu[h]
         for row in mu[h + 1:]:
-            o2 = np.multiply.outer(o2, row).ravel()
+            o2 = (o2[:, None] * row).ravel()
         if self._uniform:
             self._o1, self._o2 = o1, o2
-            v = _add_reduce(self._W * o2, axis=1)  # Fortran-ordered W: sequential over the columns
+            v = np.einsum("ij,j->i", self._W, o2)  # Fortran-ordered W: sequential over the columns
             return self._scale * float(_add_reduce(_add_reduce((o1 * v).reshape(self._fold), axis=0)))
-        self._xi = np.multiply.outer(o1, o2).ravel() if h else o2
+        self._xi = (o1[:, None] * o2).ravel() if h else o2
         return float(self._theta @ self._xi)
 
     def update(self, s_norm):
@@ -256,6 +256,6 @@ class BoundEstimator:
                 self._W *= self._scale
                 self._scale = 1.0
             # o1_i (a o2_j), built transposed so that it is Fortran-ordered like W (x*y == y*x)
-            self._W += np.multiply.outer((g * self.L[0] / self._scale) * self._o2, self._o1).T
+            self._W += (((g * self.L[0] / self._scale) * self._o2)[:, None] * self._o1).T
         else:
             self._theta = self._decay * self._theta + g * self.L * self._xi
