@@ -38,7 +38,7 @@ import yaml
 
 from .batch import simulate_batch
 from .laws import LAWS
-from .scenario import (ScenarioError, build_law, build_plant, build_trajectory, initial_state,
+from .scenario import (ScenarioError, build_plant, build_trajectory, initial_state,
                        load_scenario, scenario_path)
 
 __all__ = ["SweepSpecError", "SweepSpec", "load_spec", "parse_spec", "draw_samples", "format_value",

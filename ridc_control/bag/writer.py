@@ -27,6 +27,7 @@ import yaml
 
 from .mcap_writer import McapWriter
 from .msgdefs import full_text, normalize_type, type_hash
+from ..provenance import package_version
 
 __all__ = ["BagWriter", "BagWriteError", "bag_info", "qos_profile", "qos_yaml", "INFINITE_NS", "ROS_DISTRO"]
 
@@ -40,13 +41,6 @@ _POLICIES = {
     "liveliness": ("automatic", "manual_by_topic", "system_default", "best_available", "unknown"),
 }
 
-
-def _package_version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("ridc_control")
-    except Exception:  # not installed: running from a source tree
-        return "(source)"
 
 
 def bag_info(rel_path, topics, span, custom_data, ros_distro=None) -> dict:
@@ -157,7 +151,7 @@ class BagWriter:
         except OSError as exc:
             raise BagWriteError(f"cannot create bag {self.path}: {exc.strerror or exc}") from exc
         if library is None:
-            library = f"ridc_control {_package_version()} BagWriter"
+            library = f"ridc_control {package_version()} BagWriter"
         self._writer = McapWriter(self._stream, profile="ros2", library=library, chunk_size=chunk_size,
                                   compression=self._compression)
         if self.metadata:

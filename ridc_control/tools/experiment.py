@@ -36,6 +36,7 @@ import yaml
 from ..metrics import run_metrics
 from ..scenario import NODES, ScenarioError, build_trajectory, closest, load_scenario
 from .pipes import quiet_on_closed_pipe
+from ..provenance import git_commit, package_version
 
 __all__ = ["ExperimentConfig", "ExperimentError", "run_experiment", "resolve_executable", "main",
            "parse_schedule", "ros_environment"]
@@ -590,7 +591,7 @@ def recorder_parameters(cfg: ExperimentConfig, params: dict, dt: float, trajecto
             "schedule": json.dumps([[s.time, f"{s.node}.{s.param}", s.value] for s in cfg.sets]),
             "parameters": json.dumps({k: params[k] for k in ("plant", "controller", "trajectory")}, default=str),
             **({"namespace": normalize_namespace(cfg.namespace)} if cfg.namespace.strip("/") else {}),
-            "package_version": _package_version(), "git_commit": _git_commit()}
+            "package_version": package_version(), "git_commit": git_commit()}
     return {"bag": str(bag), "metadata_json": json.dumps(meta)}
 
 
@@ -790,21 +791,6 @@ def _metrics_from_bag(bag, summary) -> dict:
     return out
 
 
-def _package_version():
-    try:
-        from importlib.metadata import version
-        return version("ridc_control")
-    except Exception:  # not installed as a distribution (e.g. a bare source tree)
-        return "unknown"
-
-
-def _git_commit():
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() if out.returncode == 0 else "unknown"
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown"
 
 
 def _check_parameters_taken(monitor, params):

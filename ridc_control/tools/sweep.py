@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -29,25 +28,11 @@ from ..batch import BatchError
 from ..scenario import ScenarioError
 from ..sweep import SweepSpecError, load_spec, run_sweep
 from ..sweep_report import format_summary, load_run_dir, plot_examples, plot_sweep, summarise, write_table
+from ..provenance import git_commit, package_version
 
 __all__ = ["main", "build_parser"]
 
 
-def _package_version():
-    try:
-        from importlib.metadata import version
-        return version("ridc_control")
-    except Exception:  # a bare source tree
-        return "unknown"
-
-
-def _git_commit():
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() if out.returncode == 0 else "unknown"
-    except (OSError, subprocess.TimeoutExpired):
-        return "unknown"
 
 
 def _progress():
@@ -130,7 +115,7 @@ def main(argv=None):
     write_table(out / "runs.csv", spec, rows, values)
     summary = summarise(spec, rows)
     (out / "spec.yaml").write_text(yaml.safe_dump(spec.raw, sort_keys=False))
-    doc = {"spec": spec.raw, "package_version": _package_version(), "git_commit": _git_commit(),
+    doc = {"spec": spec.raw, "package_version": package_version(), "git_commit": git_commit(),
            "cpus": os.cpu_count(), "batch_size": spec.batch_size, **info, **summary}
     (out / "summary.json").write_text(json.dumps(doc, indent=2))
     figures = [] if args.no_plot else (plot_sweep(spec, rows, values, out / "figures")
