@@ -218,8 +218,9 @@ class PlantNode(SuiteNode):
 
         From the ROS graph, in lockstep: a controller (a node that reads joint_states and
         publishes the commands) and a trajectory node (reads /clock, publishes the controller's
-        desired_state); in realtime: a publisher of the commands. DDS-level matches of the plant's own endpoints come on top, so the first
-        state is not published before its readers can receive it."""
+        desired_state); in realtime: a publisher of the commands. Then every reader the graph
+        shows must be matched at the DDS level by the suite's publishers (:meth:`_unmatched_readers`),
+        so that no reader, e.g. a recorder, misses the start."""
         state_topic, cmd_topic = self.pub_state.topic_name, self.cmd_sub.topic_name
         missing = []
 
@@ -245,7 +246,61 @@ class PlantNode(SuiteNode):
                 missing.append(f"a trajectory node (reading /clock, publishing {desired})")
             elif controllers and not controllers & nodes(self.get_subscriptions_info_by_topic(desired)):
                 missing.append(f"the controller's subscription to {desired}")
+        if not missing:
+            missing += self._unmatched_readers()
         return missing
+
+    def _unmatched_readers(self) -> list:
+        """Readers the graph shows that a suite publisher has not matched yet, as phrases.
+
+        A recorder started last must get the first samples of every topic, not only of this
+        node's: each suite node answers ``~/ready`` with its publishers' DDS-level matches, asked
+        here without blocking (the answer comes on a later housekeeping tick)."""
+        out = []
+        own = [p for p in (self.pub_state, self.pub_clock, self.pub_status) if p is not None]
+        for pub in own:
+            want = len(self.get_subscriptions_info_by_topic(pub.topic_name))
+            if pub.get_subscription_count() < want:
+                out.append(f"{pub.topic_name}: {pub.get_subscription_count()} of {want} readers matched")
+        topics = {self.resolve_topic_name(TOPICS[k]) for k in ("desired", "commands", "internals")}
+        peers = set()
+        for t in topics:
+            peers |= {(i.node_namespace, i.node_name) for i in self.get_publishers_info_by_topic(t)}
+        for ns, name in sorted(peers):
+            service = f"{ns.rstrip('/')}/{name}/ready"
+            try:
+                if service not in dict(self.get_service_names_and_types_by_node(name, ns)):
+                    continue   # not a suite node (no ~/ready): nothing to ask
+            except Exception:  # the node left the graph meanwhile
+                continue
+            answer = self._ask_ready(service)
+            if answer is None:
+                out.append(f"the answer of {service}")
+                continue
+            for item in answer.split():
+                topic, _, count = item.partition("=")
+                if topic in topics and count.isdigit():
+                    want = len(self.get_subscriptions_info_by_topic(topic))
+                    if int(count) < want:
+                        out.append(f"{topic} of {ns.rstrip('/')}/{name}: {count} of {want} readers matched")
+        return out
+
+    def _ask_ready(self, service):
+        """The latest answer of ``service`` (std_srvs/Trigger), None until one came; asks again
+        whenever no question is pending (the answer is read on a later call)."""
+        clients = self.__dict__.setdefault("_ready_clients", {})
+        entry = clients.get(service)
+        if entry is None:
+            entry = clients[service] = {"client": self.create_client(Trigger, service), "future": None,
+                                        "answer": None}
+        future = entry["future"]
+        if future is not None and future.done():
+            result = future.result()
+            entry["answer"] = result.message if result is not None else entry["answer"]
+            entry["future"] = None
+        if entry["future"] is None and entry["client"].service_is_ready():
+            entry["future"] = entry["client"].call_async(Trigger.Request())
+        return entry["answer"]
 
     def on_housekeeping(self):
         now = time.monotonic()
