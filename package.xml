@@ -26,7 +26,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- mcap and mcap-ros2-support (the bag reader) have no rosdep key in rosdistro:
-       install them with pip (README, "On a ROS 2 Jazzy install"). -->
+       install them with pip (README, "On a ROS 2 Jazzy install"). Pinocchio (arms from URDF,
+       ridc_sim/urdf_arm.py) is `pip install pin` or the ros-jazzy-pinocchio package; it is only
+       needed for a scenario that names a URDF. -->
 
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

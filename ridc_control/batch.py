@@ -95,6 +95,9 @@ class _BatchLaw:
         if not self.use_fuzzy:
             return
         basis = l0.basis
+        if any(law.per_joint for law in laws):
+            raise BatchError("the batched laws run the product fuzzy basis only; fuzzy.basis: per_joint runs "
+                             "one sample at a time (ridc-sim), or use fuzzy.basis: product")
         for law in laws:
             b = law.basis
             if b is not basis and not (np.array_equal(b.centres, basis.centres) and np.array_equal(b.sigma, basis.sigma)

@@ -15,6 +15,9 @@ Phi_h = R^-1 B^T P x (Eq 27), Phi_f = rho tanh(rho B^T P x / eps_f) elementwise 
 rho = Theta^T xi(z) (Eq 22), and the adaptive law dTheta/dt = -lambda Theta + L xi(z) ||B^T P x||
 (Eq 26), integrated once per control period by forward Euler: tau_k uses Theta_k, then
 Theta_{k+1} = Theta_k + dt dTheta/dt|_k. Fuzzy inputs are ordered (q1, q1', q2, q2', ...).
+With ``basis_kind="per_joint"`` (ridc_control.joint_bounds, docs/scalable_bounds.md) joint i has
+its own bound rho_i on (q_i, q'_i): Phi_f,i = rho_i tanh(rho_i s_i / eps_f), and its weights adapt
+with |s_i| in place of ||B^T P x||; the reported ``rho`` is then ||(rho_1..rho_n)||_2.
 afc (case 2, Chen et al. 2012, not at hand) is taken as the fbc law without Phi_h (NOTES.md).
 """
 from __future__ import annotations
@@ -28,6 +31,7 @@ from ridc_sim.arm import ArmModel, TwoLinkArm
 
 from .fuzzy import BoundEstimator, FuzzyBasis
 from .hinf import HinfDesign
+from .joint_bounds import BASIS_KINDS, PerJointBoundEstimator
 
 __all__ = ["LAWS", "ControlLaw", "LawOutput", "LawParameterError", "make_law", "LAW_STRUCTURE"]
 
@@ -90,10 +94,15 @@ class ControlLaw:
     lam : lambda > 0 [1/s]; leakage of the adaptive law.
     L : adaptation gain(s) > 0, scalar or (M,).
     eps_f : tanh smoothing epsilon_f > 0.
+    basis_kind : "product" (the paper's full rule grid, one scalar rho) or "per_joint"
+        (one 2-input system per joint, one rho_i each; scales to any n).
     """
 
+    #: the product grid above this many rules is refused (5^(2n): 390625 for n = 4)
+    MAX_PRODUCT_RULES = 100_000
+
     def __init__(self, name, model: ArmModel, kp, kv, dt, design: HinfDesign | None = None,
-                 basis: FuzzyBasis | None = None, lam=0.1, L=50.0, eps_f=0.01):
+                 basis: FuzzyBasis | None = None, lam=0.1, L=50.0, eps_f=0.01, basis_kind="product"):
         if name not in LAWS:
             raise LawParameterError(f"law must be one of {LAWS}, got {name!r}")
         n = model.n
@@ -120,10 +129,21 @@ class ControlLaw:
             raise LawParameterError(
                 f"lambda * dt = {self.lam * self.dt:g} must be < 1 for a stable Euler update; lower lambda")
         self.eps_f = _positive_scalar("eps_f", eps_f)
+        if basis_kind not in BASIS_KINDS:
+            raise LawParameterError(f"fuzzy basis must be one of {BASIS_KINDS}, got {basis_kind!r}")
+        self.basis_kind = basis_kind
+        # only a law with a fuzzy term has an estimator: idc keeps its fast path under either kind
+        self.per_joint = basis_kind == "per_joint" and self.use_fuzzy
         self.estimator = None
         if self.use_fuzzy:
+            if not self.per_joint and basis.size > self.MAX_PRODUCT_RULES:
+                raise LawParameterError(
+                    f"the product fuzzy basis of {n} joints has {basis.n_labels}^{basis.n_inputs} = {basis.size} rules "
+                    f"(more than {self.MAX_PRODUCT_RULES}); set fuzzy.basis: per_joint "
+                    f"({n} x {basis.n_labels ** 2} rules)")
             try:
-                self.estimator = BoundEstimator(basis, L, self.lam, self.dt)
+                cls = PerJointBoundEstimator if self.per_joint else BoundEstimator
+                self.estimator = cls(basis, L, self.lam, self.dt)
             except ValueError as exc:
                 raise LawParameterError(str(exc)) from exc
         if design is not None:
@@ -158,7 +178,7 @@ class ControlLaw:
 
         All inputs are (n,) arrays [rad, rad/s, rad/s^2]. Returns :class:`LawOutput`.
         """
-        if self._two_link:
+        if self._two_link and not self.per_joint:
             return self._step_two_link(q, qd, q_des, qd_des, qdd_des)
         e = q_des - q
         ed = qd_des - qd
@@ -174,10 +194,14 @@ class ControlLaw:
             if self.use_fuzzy:
                 z = self._z
                 z[0::2], z[1::2] = (q_des, qd_des) if self.at_desired else (q, qd)
-                rho = self.estimator.evaluate(z)
+                rho = self.estimator.evaluate(z)   # scalar (product) or (n,) (per_joint)
                 phi_f = rho * np.tanh(rho * s / self.eps_f)
                 acc = acc + phi_f
-                self.estimator.update(np.sqrt(s @ s))
+                if self.per_joint:
+                    self.estimator.update(s)
+                    rho = math.sqrt(float(rho @ rho))
+                else:
+                    self.estimator.update(np.sqrt(s @ s))
         aq, av = (q_des, qd_des) if self.at_desired else (q, qd)
         D, H = self.model.terms(aq, av)
         tau = D @ acc + H
@@ -221,9 +245,9 @@ class ControlLaw:
                          self.estimator.norm() if self.estimator is not None else 0.0)
 
 
-def make_law(name, model, gains, dt, design=None, basis=None, adaptation=None) -> ControlLaw:
+def make_law(name, model, gains, dt, design=None, basis=None, adaptation=None, basis_kind="product") -> ControlLaw:
     """Build a law from mappings: ``gains = {kp, kv}``, ``adaptation = {lam, L, eps_f}``."""
     adaptation = adaptation or {}
     return ControlLaw(name, model, gains["kp"], gains["kv"], dt, design=design, basis=basis,
                       lam=adaptation.get("lam", 0.1), L=adaptation.get("L", 50.0),
-                      eps_f=adaptation.get("eps_f", 0.01))
+                      eps_f=adaptation.get("eps_f", 0.01), basis_kind=basis_kind)

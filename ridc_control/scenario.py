@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ridc_sim.arm import TwoLinkArm, TwoLinkParams
+from ridc_sim.arm import ArmModel, TwoLinkArm, TwoLinkParams
 from ridc_sim.friction import Friction, PayloadDisturbance
 from ridc_sim.plant import Plant
 
@@ -29,7 +29,7 @@ __all__ = ["SCENARIOS", "ScenarioError", "config_dir", "scenario_path", "load_pa
            "load_scenario", "closest", "build_plant", "build_nominal_model", "build_design", "build_basis",
            "build_law", "build_trajectory", "initial_state"]
 
-SCENARIOS = ("study", "paper")
+SCENARIOS = ("study", "paper", "ur5")
 NODES = ("plant", "controller", "trajectory")
 
 
@@ -169,6 +169,18 @@ def _arm_params(p, prefix, section):
     return TwoLinkParams(**{k: _get(p, f"{prefix}.{k}", section) for k in ("m1", "m2", "r1", "r2", "g")})
 
 
+def _arm(p, prefix, section) -> ArmModel:
+    """The analytic two-link arm (``<prefix>.m1..g``), or the URDF arm when ``<prefix>.urdf`` is set:
+    that URDF through Pinocchio with the per-link ``mass_scale``, ``com_shift``, ``inertia_scale``."""
+    urdf = p.get(f"{prefix}.urdf", "")
+    if not urdf:
+        return TwoLinkArm(_arm_params(p, prefix, section))
+    from ridc_sim.urdf_arm import UrdfArm  # Pinocchio only where a URDF is asked for
+    return UrdfArm(urdf, g=p.get(f"{prefix}.g", 9.81), mass_scale=p.get(f"{prefix}.mass_scale") or None,
+                   com_shift=p.get(f"{prefix}.com_shift") or None,
+                   inertia_scale=p.get(f"{prefix}.inertia_scale") or None)
+
+
 def _torque_limit(value):
     lim = np.asarray(value, dtype=float)
     # 0 (or less) means "no limit": YAML and ROS parameters have no portable infinity.
@@ -177,7 +189,7 @@ def _torque_limit(value):
 
 def build_plant(p) -> Plant:
     """The true plant from the ``plant`` section."""
-    arm = TwoLinkArm(_arm_params(p, "arm", "plant"))
+    arm = _arm(p, "arm", "plant")
     friction = Friction(_get(p, "friction.coulomb", "plant"), _get(p, "friction.viscous", "plant"),
                         n=arm.n, sign=p.get("friction.sign", "tanh"), v_scale=p.get("friction.v_scale", 1e-3))
     disturbance = PayloadDisturbance(_get(p, "disturbance.amplitude", "plant"), n=arm.n,
@@ -195,8 +207,9 @@ def initial_state(p):
     return q0, qd0
 
 
-def build_nominal_model(p) -> TwoLinkArm:
-    return TwoLinkArm(_arm_params(p, "nominal", "controller"))
+def build_nominal_model(p) -> ArmModel:
+    """The controller's model: the two-link arm of ``nominal.m1..g`` or ``nominal.urdf`` perturbed."""
+    return _arm(p, "nominal", "controller")
 
 
 def build_design(p):
@@ -220,7 +233,8 @@ def build_law(p, name=None, model=None, design=None, basis=None) -> ControlLaw:
     return ControlLaw(name, model, _get(p, "kp", "controller"), _get(p, "kv", "controller"),
                       _get(p, "dt", "controller"), design=design,
                       basis=basis, lam=_get(p, "adaptation.lambda", "controller"),
-                      L=_get(p, "adaptation.l", "controller"), eps_f=_get(p, "adaptation.eps_f", "controller"))
+                      L=_get(p, "adaptation.l", "controller"), eps_f=_get(p, "adaptation.eps_f", "controller"),
+                      basis_kind=p.get("fuzzy.basis", "product"))
 
 
 TRAJECTORY_KEYS = {

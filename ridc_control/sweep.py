@@ -50,7 +50,7 @@ DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "logunif
 # Parameters that must be equal across a batch (one integrator, period, basis, trajectory kind),
 # or that the sweep itself sets.
 FIXED = ("plant.dt", "controller.dt", "trajectory.dt", "plant.integrator", "plant.substeps", "plant.friction.sign",
-         "controller.law", "controller.fuzzy.centres", "controller.fuzzy.sigma", "controller.fuzzy.input_scale",
+         "controller.law", "controller.fuzzy.basis", "controller.fuzzy.centres", "controller.fuzzy.sigma", "controller.fuzzy.input_scale",
          "trajectory.trajectory", "plant.scenario")
 # Accepted although the shipped files do not set them (their defaults live in the code).
 OPTIONAL = {"plant.disturbance.omega": 1.0, "plant.disturbance.phase": [0.0, math.pi / 2],
@@ -215,6 +215,9 @@ def parse_spec(raw, samples=None, seed=None) -> SweepSpec:
     spec = SweepSpec(scenario, list(laws), n, sd, duration, batch, thr, dists, base, raw)
     if base["trajectory"].get("trajectory") != "sine":
         raise SweepSpecError("scenario: the sweep runs sine trajectories (trajectory.trajectory: sine)")
+    if base["controller"].get("fuzzy.basis", "product") != "product":
+        raise SweepSpecError("scenario: the batched simulator runs the product fuzzy basis only "
+                             "(controller fuzzy.basis: product); run per_joint samples with ridc-sim")
     return spec
 
 

@@ -146,6 +146,42 @@ def _coulomb_step_2(a11, a12, a22, b1, b2, c1, c2):
                           f"b={[b1, b2]}, c={[c1, c2]}): the matrix is not positive definite")
 
 
+def _consistent(A, b, c, u, stuck, s):
+    """Does u (with joints ``stuck`` at 0 and signs ``s`` on the others) satisfy the problem?"""
+    slides = ~stuck & (c > 0)
+    if np.any(u[slides] * s[slides] <= 0):
+        return False
+    if stuck.any():
+        return bool(np.all(np.abs((b - A @ u)[stuck]) <= c[stuck]))
+    return True
+
+
+def _coulomb_guess(A, b, c, tries=8):
+    """The solution by sign iteration from the friction-free one, or None (then the exhaustive
+    search decides). Any pattern that checks out is *the* solution (it is unique for SPD A), so
+    the guess only saves time: while the arm moves it is found in one or two solves."""
+    n = b.shape[0]
+    rough = c > 0
+    s = np.where(rough, np.sign(np.linalg.solve(A, b)), 0.0)
+    for _ in range(tries):
+        stuck = rough & (s == 0)
+        free = ~stuck
+        u = np.zeros(n)
+        if free.any():
+            u[free] = np.linalg.solve(A[np.ix_(free, free)], (b - c * s)[free])
+        if _consistent(A, b, c, u, stuck, s):
+            return u
+        r = b - A @ u
+        s_new = np.where(rough, np.sign(u), 0.0)          # a reversed slide: stuck next time
+        s_new[free & rough & (u * s <= 0)] = 0.0
+        unstick = stuck & (np.abs(r) > c)                  # a stuck joint the torque breaks loose
+        s_new[unstick] = np.sign(r[unstick])
+        if np.array_equal(s_new, s):
+            return None
+        s = s_new
+    return None
+
+
 def coulomb_step(A, b, c):
     """Solve A u = b - c * s, s in Sgn(u): the velocity-level Coulomb friction problem.
 
@@ -167,6 +203,9 @@ def coulomb_step(A, b, c):
     n = b.shape[0]
     if n == 2:
         return np.array(_coulomb_step_2(A[0, 0], A[0, 1], A[1, 1], b[0], b[1], c[0], c[1]))
+    u = _coulomb_guess(A, b, c)
+    if u is not None:
+        return u
     states = [("+", "-", "0") if ci > 0 else ("free",) for ci in c]
     # Fewest stuck joints first: the usual answer while the arm moves.
     for pattern in sorted(itertools.product(*states), key=lambda p: p.count("0")):

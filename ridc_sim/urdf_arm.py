@@ -1,0 +1,191 @@
+"""Any serial arm from its URDF, through Pinocchio, behind the :class:`~ridc_sim.arm.ArmModel`
+interface; with per-link parameter perturbations (the true plant and the nominal model are
+the same URDF with different perturbations).
+
+Algorithms (Featherstone, as Pinocchio implements them): D(q) by CRBA, H(q, q') = C q' + G by
+RNEA at zero acceleration, forward dynamics by ABA, C(q, q') by Pinocchio's Coriolis matrix
+(the Christoffel form, so D' - 2C is skew-symmetric).
+
+Units: rad, rad/s, N m, kg, m. Gravity acts along -z of the URDF's root frame with magnitude g.
+
+Perturbation of link i (the body moved by movable joint i, with the fixed links welded to it):
+mass m_i -> mass_scale_i m_i, centre of mass c_i -> c_i + com_shift_i (m, in the link frame),
+rotational inertia about the centre of mass I_i -> inertia_scale_i I_i. The three are
+independent (scaling the mass does not scale I_i): a user states what they are unsure of.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .arm import ArmModel, ModelParameterError
+
+__all__ = ["UrdfArm", "LinkPerturbation", "urdf_dir", "urdf_path"]
+
+
+def urdf_dir() -> Path:
+    """The shipped URDFs: ``$RIDC_URDF_DIR``, the checkout's ``urdf/``, or
+    ``<share>/ridc_control/urdf`` (a colcon or pip install)."""
+    env = os.environ.get("RIDC_URDF_DIR")
+    if env:
+        return Path(env)
+    source = Path(__file__).resolve().parents[1]
+    if (source / "setup.py").exists() and (source / "urdf").is_dir():
+        return source / "urdf"
+    candidates = []
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        for prefix in os.environ["AMENT_PREFIX_PATH"].split(os.pathsep):
+            candidates.append(Path(prefix) / "share" / "ridc_control" / "urdf")
+    candidates.append(Path(sys.prefix) / "share" / "ridc_control" / "urdf")
+    for c in candidates:
+        if c.is_dir():
+            return c
+    return candidates[-1]
+
+
+def urdf_path(name) -> Path:
+    """A URDF given as a shipped name (``two_link.urdf``, ``ur5.urdf``) or a file path."""
+    p = Path(str(name))
+    if p.is_file():
+        return p
+    shipped = urdf_dir() / p.name
+    if p.parent == Path(".") and shipped.is_file():
+        return shipped
+    known = sorted(x.name for x in urdf_dir().glob("*.urdf")) if urdf_dir().is_dir() else []
+    raise ModelParameterError(f"URDF {name!r} is neither a file nor a shipped URDF (shipped: {', '.join(known) or 'none'})")
+
+
+class LinkPerturbation:
+    """Per-link scales and shifts; each argument is None (no change) or one entry per link.
+
+    mass_scale, inertia_scale : (n,) > 0, or one value for every link;
+    com_shift : (n, 3) or (3n,) [m], or 3 values for every link.
+    """
+
+    def __init__(self, n, mass_scale=None, com_shift=None, inertia_scale=None):
+        self.mass_scale = self._vec("mass_scale", mass_scale, n, 1.0, positive=True)
+        self.inertia_scale = self._vec("inertia_scale", inertia_scale, n, 1.0, positive=True)
+        if com_shift is None or (np.ndim(com_shift) == 1 and len(com_shift) == 0):
+            shift = np.zeros((n, 3))
+        else:
+            shift = np.asarray(com_shift, dtype=float)
+            if shift.size == 3:   # one shift for every link
+                shift = np.tile(shift.ravel(), n)
+            if shift.size != 3 * n or not np.all(np.isfinite(shift)):
+                raise ModelParameterError(f"com_shift must be 3 finite numbers per link ({3 * n}), got {shift.tolist()}")
+            shift = shift.reshape(n, 3)
+        self.com_shift = shift
+
+    @staticmethod
+    def _vec(name, value, n, default, positive):
+        if value is None or (np.ndim(value) == 1 and len(value) == 0):
+            return np.full(n, default)
+        arr = np.asarray(value, dtype=float)
+        if arr.size == 1:     # one value for every link
+            arr = np.full(n, float(arr.ravel()[0]))
+        if arr.shape != (n,) or not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
+            raise ModelParameterError(f"{name} must be {n} finite numbers > 0 (one per link), got {arr.tolist()}")
+        return arr
+
+
+class UrdfArm(ArmModel):
+    """A serial arm with n one-degree-of-freedom joints (revolute, continuous or prismatic).
+
+    Parameters
+    ----------
+    urdf : path or shipped name of the URDF file.
+    g : gravity magnitude [m/s^2] along -z of the root frame.
+    mass_scale, com_shift, inertia_scale : per-link perturbation (:class:`LinkPerturbation`).
+    """
+
+    def __init__(self, urdf, g=9.81, mass_scale=None, com_shift=None, inertia_scale=None):
+        import pinocchio as pin  # imported here: the analytic two-link path needs no Pinocchio
+        self._pin = pin
+        path = urdf_path(urdf)
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as exc:
+            raise ModelParameterError(f"cannot build a model from {path}: {exc}") from None
+        if model.nq != model.nv or model.nv < 1 or model.njoints - 1 != model.nv:
+            raise ModelParameterError(
+                f"{path.name}: only serial arms of one-degree-of-freedom joints are supported "
+                f"(nq = {model.nq}, nv = {model.nv}, {model.njoints - 1} joints)")
+        for j in range(1, model.njoints):
+            if model.parents[j] != j - 1:
+                raise ModelParameterError(f"{path.name}: joint {model.names[j]!r} branches off the chain; "
+                                          f"only serial arms are supported")
+        g = float(g)
+        if not math.isfinite(g) or g < 0:
+            raise ModelParameterError(f"g must be finite and >= 0 (m/s^2), got {g!r}")
+        n = model.nv
+        self.n = n
+        self.urdf = path
+        self.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
+        self.perturbation = LinkPerturbation(n, mass_scale, com_shift, inertia_scale)
+        pert = self.perturbation
+        for i in range(n):
+            inertia = model.inertias[i + 1]
+            model.inertias[i + 1] = pin.Inertia(float(inertia.mass * pert.mass_scale[i]),
+                                                np.asarray(inertia.lever) + pert.com_shift[i],
+                                                np.asarray(inertia.inertia) * pert.inertia_scale[i])
+        model.gravity.linear = np.array([0.0, 0.0, -g])
+        self.g = g
+        self.model = model
+        self.data = model.createData()
+        self._zero = np.zeros(n)
+        self.link_masses = np.array([model.inertias[i + 1].mass for i in range(n)])
+
+    def __repr__(self):
+        return f"UrdfArm({self.urdf.name!r}, n={self.n})"
+
+    def mass_matrix(self, q):
+        M = self._pin.crba(self.model, self.data, np.asarray(q, dtype=float))
+        # CRBA fills the upper triangle; mirror it (the lower one may hold stale values)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q, qd):
+        return self._pin.computeCoriolisMatrix(self.model, self.data, np.asarray(q, dtype=float),
+                                               np.asarray(qd, dtype=float)).copy()
+
+    def gravity(self, q):
+        return self._pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float)).copy()
+
+    def coriolis(self, q, qd):
+        q = np.asarray(q, dtype=float)
+        return self.bias(q, qd) - self.gravity(q)
+
+    def bias(self, q, qd):
+        return self._pin.nonLinearEffects(self.model, self.data, np.asarray(q, dtype=float),
+                                          np.asarray(qd, dtype=float)).copy()
+
+    def terms(self, q, qd):
+        q = np.asarray(q, dtype=float)
+        return self.mass_matrix(q), self.bias(q, qd)
+
+    def inverse_dynamics(self, q, qd, qdd):
+        return self._pin.rnea(self.model, self.data, np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
+                              np.asarray(qdd, dtype=float)).copy()
+
+    def forward_dynamics(self, q, qd, tau):
+        return self._pin.aba(self.model, self.data, np.asarray(q, dtype=float), np.asarray(qd, dtype=float),
+                             np.asarray(tau, dtype=float)).copy()
+
+    def potential_energy(self, q) -> float:
+        return float(self._pin.computePotentialEnergy(self.model, self.data, np.asarray(q, dtype=float)))
+
+    def kinetic_energy(self, q, qd) -> float:
+        return float(self._pin.computeKineticEnergy(self.model, self.data, np.asarray(q, dtype=float),
+                                                    np.asarray(qd, dtype=float)))
+
+    def frame_position(self, frame, q):
+        """Position [m] of the URDF frame (link) ``frame`` in the root frame, shape (3,)."""
+        pin = self._pin
+        fid = self.model.getFrameId(frame)
+        if fid >= self.model.nframes:
+            raise ModelParameterError(f"{self.urdf.name} has no frame {frame!r}")
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return self.data.oMf[fid].translation.copy()
