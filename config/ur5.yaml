@@ -18,8 +18,8 @@ plant:
       r1: 1.0
       r2: 1.0
     friction:
-      coulomb: [3.0, 3.0, 2.0, 0.8, 0.8, 0.5]    # N m
-      viscous: [2.0, 2.0, 1.5, 0.4, 0.4, 0.2]    # N m s/rad
+      coulomb: [3.0, 3.0, 2.0, 0.4, 0.4, 0.1]    # N m
+      viscous: [2.0, 2.0, 1.5, 0.3, 0.3, 0.05]   # N m s/rad
       sign: tanh
       v_scale: 0.001
     disturbance:

@@ -163,6 +163,10 @@ def _coulomb_guess(A, b, c, tries=8):
     n = b.shape[0]
     rough = c > 0
     s = np.where(rough, np.sign(np.linalg.solve(A, b)), 0.0)
+    if np.all(s[rough] != 0):    # every joint keeps sliding: the usual case, two solves
+        u = np.linalg.solve(A, b - c * s)
+        if np.all((u * s)[rough] > 0):
+            return u
     for _ in range(tries):
         stuck = rough & (s == 0)
         free = ~stuck

@@ -24,7 +24,7 @@ import numpy as np
 
 from .arm import ArmModel, ModelParameterError
 
-__all__ = ["UrdfArm", "LinkPerturbation", "urdf_dir", "urdf_path"]
+__all__ = ["UrdfArm", "LinkPerturbation", "urdf_dir", "urdf_path", "chain_urdf"]
 
 
 def urdf_dir() -> Path:
@@ -143,9 +143,9 @@ class UrdfArm(ArmModel):
         return f"UrdfArm({self.urdf.name!r}, n={self.n})"
 
     def mass_matrix(self, q):
-        M = self._pin.crba(self.model, self.data, np.asarray(q, dtype=float))
-        # CRBA fills the upper triangle; mirror it (the lower one may hold stale values)
-        return np.triu(M) + np.triu(M, 1).T
+        # CRBA computes the upper triangle; Pinocchio's Python binding mirrors it into the lower
+        # one before returning (test_urdf_arm checks D == D^T exactly)
+        return self._pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
 
     def coriolis_matrix(self, q, qd):
         return self._pin.computeCoriolisMatrix(self.model, self.data, np.asarray(q, dtype=float),
@@ -189,3 +189,28 @@ class UrdfArm(ArmModel):
             raise ModelParameterError(f"{self.urdf.name} has no frame {frame!r}")
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         return self.data.oMf[fid].translation.copy()
+
+
+def chain_urdf(n, link_length=0.3, link_mass=2.0) -> str:
+    """URDF text of a spatial serial chain of ``n`` revolute joints (axes alternating z, y, y, z,
+    ...), each link a uniform rod [m, kg] along z, for measuring how the cost grows with n."""
+    if int(n) != n or n < 1:
+        raise ModelParameterError(f"a chain needs n >= 1 joints, got {n!r}")
+    axes = ("0 0 1", "0 1 0", "0 1 0")
+    m, length = float(link_mass), float(link_length)
+    ixx = m * length * length / 12.0
+    parts = ['<?xml version="1.0"?>', f'<robot name="chain{n}">', '  <link name="base_link"/>']
+    parent = "base_link"
+    for i in range(1, int(n) + 1):
+        z = 0.0 if i == 1 else length
+        parts += [f'  <joint name="joint{i}" type="revolute">', f'    <parent link="{parent}"/>',
+                  f'    <child link="link{i}"/>', f'    <origin xyz="0 0 {z}" rpy="0 0 0"/>',
+                  f'    <axis xyz="{axes[(i - 1) % 3]}"/>',
+                  '    <limit lower="-6.28" upper="6.28" effort="100" velocity="3"/>', '  </joint>',
+                  f'  <link name="link{i}">', '    <inertial>', f'      <origin xyz="0 0 {length / 2}" rpy="0 0 0"/>',
+                  f'      <mass value="{m}"/>',
+                  f'      <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="{ixx}" iyz="0" izz="{m * 0.0004}"/>',
+                  '    </inertial>', '  </link>']
+        parent = f"link{i}"
+    parts.append("</robot>")
+    return "\n".join(parts) + "\n"

@@ -105,3 +105,31 @@ def test_unusable_urdfs_are_refused(tmp_path):
     broken.write_text("<robot name='x'><link name='a'>")
     with pytest.raises(ModelParameterError, match="cannot build a model"):
         UrdfArm(str(broken))
+
+
+@pytest.mark.parametrize("law", ["idc", "fbc"])
+def test_urdf_plant_runs_the_study_as_the_analytic_plant(law):
+    """The study with the true arm from two_link.urdf gives the analytic plant's metrics.
+
+    Not bit for bit: Pinocchio's sums run in another order than the scalar two-link path, and
+    ffc's saturated start amplifies such 1e-16 differences to ~1e-5 of E_p (measured), so ffc is
+    left out; idc and fbc agree to 1e-10."""
+    from ridc_control.tools.sim import run_one
+    a, _ = run_one(law, "study", duration=2.0)
+    b, _ = run_one(law, "study", duration=2.0, overrides={"plant": {"arm.urdf": "two_link.urdf"}})
+    for key in ("E_p", "E_v", "tau_rms"):
+        np.testing.assert_allclose(b[key], a[key], rtol=1e-10, atol=0)
+
+
+def test_ur5_scenario_builds_with_the_per_joint_estimator():
+    from ridc_control.scenario import build_law, build_plant, build_trajectory, load_scenario
+    p = load_scenario("ur5")
+    plant, law, traj = build_plant(p["plant"]), build_law(p["controller"]), build_trajectory(p["trajectory"])
+    assert plant.n == law.n == traj.n == 6
+    assert law.per_joint and law.theta.shape == (150,)
+    assert plant.arm.joint_names == tuple(p["controller"]["joints"]) == tuple(p["plant"]["joint_names"])
+    assert law.design.residual < 1e-9
+    # the true arm is the URDF perturbed: heavier upper arm than the nominal model believes
+    assert plant.arm.link_masses[1] == pytest.approx(1.15 * law.model.link_masses[1], rel=1e-12)
+    with pytest.raises(ValueError, match="per_joint"):
+        build_law(dict(p["controller"], **{"fuzzy.basis": "product"}))

@@ -37,7 +37,24 @@ TOPICS = {
     "internals": "controller/internals",
     "plant_status": "plant/status",
     "clock": "/clock",
+    "robot_description": "robot_description",
 }
+# The URDF, latched (transient local, depth 1) as robot_state_publisher publishes it: a late
+# subscriber (RViz, robot_state_publisher's own readers) still gets it.
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def urdf_joint_names(arm, names, param):
+    """The joint names of a node's arm: a URDF arm's own names (ros2_control takes them from the
+    URDF), which ``param`` may repeat or leave at the two-link default; else ``names``."""
+    own = list(getattr(arm, "joint_names", ()))
+    if getattr(arm, "urdf", None) is None or names == own:
+        return names
+    if names == ["joint1", "joint2"]:   # the parameter's default: not set by the user
+        return own
+    raise ValueError(f"{param} {names} differ from the joints of {arm.urdf.name} {own}; "
+                     f"leave {param} unset or give the URDF's names")
 
 
 # parameters rclpy itself declares or reads: not ours to warn about

@@ -29,7 +29,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from .base_node import RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, run_node, stamp_ns
+from .base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, ParamSpec, float_list, mode_spec, SuiteNode, run_node,
+                        stamp_ns, urdf_joint_names)
 from ..laws import LAWS
 from ..scenario import build_law, load_scenario
 
@@ -148,7 +149,7 @@ class ControllerNode(SuiteNode):
         self._last_step_mono = None
         self.steps = 0
         self.latest_desired = None
-        self.joints = list(p["joints"])
+        self.joints = urdf_joint_names(self.law.model, list(p["joints"]), "joints")
         if len(self.joints) != self.n or len(set(self.joints)) != self.n:
             raise ValueError(f"joints must name the law's {self.n} joints once each, got {self.joints}")
         self._state_map = _NameMap(self.joints)

@@ -27,10 +27,10 @@ import time
 import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
-from .base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
+from .base_node import (LATCHED, RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode, urdf_joint_names,
                                     float_list, mode_spec, ns_to_stamp, run_node, stop_requested)
 from ..scenario import build_plant, initial_state, load_scenario
 
@@ -114,7 +114,7 @@ class PlantNode(SuiteNode):
         self.mode = p["mode"]
         self.plant = build_plant(p)
         self.n = self.plant.n
-        self.joint_names = list(p["joint_names"])
+        self.joint_names = urdf_joint_names(self.plant.arm, list(p["joint_names"]), "joint_names")
         if len(self.joint_names) != self.n or len(set(self.joint_names)) != self.n:
             raise ValueError(f"joint_names must name the arm's {self.n} joints once each, got {self.joint_names}")
         self.dt_ns = int(round(p["dt"] * 1e9))
@@ -122,6 +122,10 @@ class PlantNode(SuiteNode):
         self.pub_state = self.create_publisher(JointState, TOPICS["joint_states"], RELIABLE_1K)
         self.pub_status = self.create_publisher(Float64MultiArray, "~/status", 10)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], RELIABLE_1K) if self.mode == "lockstep" else None
+        urdf = getattr(self.plant.arm, "urdf", None)
+        if urdf is not None:   # so that a ROS install can show the arm (robot_state_publisher, RViz)
+            self.pub_description = self.create_publisher(String, TOPICS["robot_description"], LATCHED)
+            self.pub_description.publish(String(data=urdf.read_text(encoding="utf-8")))
         self.cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
         self.hot_subscriptions = [self.cmd_sub]
         self.create_service(Trigger, "~/reset", self.on_reset)

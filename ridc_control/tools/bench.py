@@ -5,6 +5,7 @@
     ridc-bench lockstep      node-suite steps/s vs a bare rclpy two-process round trip
     ridc-bench realtime      1 kHz loop statistics vs a bare rclpy 1 kHz timer
     ridc-bench batch         batched closed loops (ridc_control.batch): runs/s vs single runs, memory
+    ridc-bench arms          arms from URDF: control-step and plant-period cost for n = 2, 3, 6, 7
     ridc-bench all
 
 Prints tables; ``--json PATH`` also writes the figures. Nothing here asserts a target: the
@@ -116,6 +117,69 @@ def bench_integrators(law="ffc", reference_substeps=1000):
         print(f"| {r['integrator']}{mark} | {r['substeps']} | {r['E_p'][0]:.6g} | {r['E_p'][1]:.6g} | "
               f"{r['rel_err_pct'][0]:.3f} / {r['rel_err_pct'][1]:.3f} | {r['wall_time_s']:.3f} |")
     return {"reference": ref, "rows": rows}
+
+
+def bench_arms(sizes=(2, 3, 6, 7), repeats=3, states=200):
+    """Cost of one control step (ffc, per-joint estimator) and one plant period (moreau x2, the
+    study's integrator) for arms of n joints from URDF (Pinocchio): the UR5 for n = 6, a uniform
+    chain (ridc_sim.urdf_arm.chain_urdf) for the others. Baseline in the same run: the paper's
+    two-link arm on the analytic fast path (ffc, product basis; moreau x2)."""
+    import tempfile
+
+    from ridc_sim.friction import Friction
+    from ridc_sim.plant import Plant
+    from ridc_sim.urdf_arm import UrdfArm, chain_urdf
+
+    from ..fuzzy import FuzzyBasis
+    from ..hinf import design_hinf
+    from ..laws import ControlLaw
+    rng = np.random.default_rng(0)
+
+    def timed(ctrl, plant, n):
+        xs = [(rng.uniform(-2, 2, n), rng.uniform(-1, 1, n), rng.uniform(-2, 2, n), rng.uniform(-1, 1, n),
+               rng.uniform(-1, 1, n)) for _ in range(states)]
+        tau = rng.uniform(-1, 1, n)
+
+        def loop():
+            for q, v, qd, vd, ad in xs:
+                ctrl.step(q, v, qd, vd, ad)
+
+        def ploop():
+            for q, v, *_ in xs:
+                plant.step(q, v, tau, 0.1, 1e-3)
+        c = min(timeit.repeat(loop, number=3, repeat=repeats)) / (3 * states)
+        pl = min(timeit.repeat(ploop, number=3, repeat=repeats)) / (3 * states)
+        return c * 1e6, pl * 1e6
+
+    p = load_scenario("study")
+    base = timed(build_law(p["controller"], name="ffc"), build_plant(p["plant"]), 2)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            if n == 6:
+                arm, name = UrdfArm("ur5.urdf"), "UR5 (ur5.urdf)"
+            else:
+                path = Path(tmp) / f"chain{n}.urdf"
+                path.write_text(chain_urdf(n))
+                arm, name = UrdfArm(path), f"chain of {n}"
+            design = design_hinf(np.full(n, 100.0), np.full(n, 20.0), np.full(2 * n, 10.0), np.full(n, 0.05), 1.0)
+            ctrl = ControlLaw("ffc", arm, np.full(n, 100.0), np.full(n, 20.0), 1e-3, design=design,
+                              basis=FuzzyBasis(2 * n), basis_kind="per_joint")
+            plant = Plant(arm, Friction(np.full(n, 1.0), np.full(n, 0.5), n=n), integrator="moreau", substeps=2)
+            c, pl = timed(ctrl, plant, n)
+            rows.append({"n": n, "arm": name, "control_step_us": c, "plant_period_us": pl,
+                         "rules": ctrl.estimator.size, "riccati_residual": design.residual})
+    print(f"\n## Arms from URDF: cost against n (ffc with the per-joint estimator; plant moreau x2; "
+          f"{states} states, best of {repeats})")
+    print(f"baseline, same run: two-link analytic fast path, ffc (product basis, 625 rules) "
+          f"{base[0]:.1f} µs / step, plant {base[1]:.1f} µs / period")
+    print("| n | arm | rules | control step (µs) | / baseline | plant period (µs) | / baseline | Riccati residual |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['n']} | {r['arm']} | {r['rules']} | {r['control_step_us']:.1f} | {r['control_step_us'] / base[0]:.2f} "
+              f"| {r['plant_period_us']:.1f} | {r['plant_period_us'] / base[1]:.2f} | {r['riccati_residual']:.2g} |")
+    print("\ntargets: n = 6 control step <= 100 µs and plant period <= 100 µs")
+    return {"baseline_two_link": {"control_step_us": base[0], "plant_period_us": base[1]}, "rows": rows}
 
 
 # The README's robustness distribution (config/sweeps/robustness.yaml), for realistic batches.
@@ -244,7 +308,7 @@ def bench_realtime(seconds=60.0):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="ridc-bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("what", nargs="?", default="core",
-                    choices=("core", "integrators", "lockstep", "realtime", "batch", "all"))
+                    choices=("core", "integrators", "lockstep", "realtime", "batch", "arms", "all"))
     ap.add_argument("--batch-sizes", default="16,64,256,1024", help="batch sizes of 'batch' (comma-separated)")
     ap.add_argument("--batch-duration", type=float, default=5.0, help="seconds per run in 'batch'")
     ap.add_argument("--batch-laws", default="ffc,idc", help="laws of 'batch' (comma-separated)")
@@ -254,12 +318,14 @@ def main(argv=None):
     ap.add_argument("--json", help="write the measured figures as JSON")
     args = ap.parse_args(argv)
     out = {"machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0], "time": time.ctime()}}
-    todo = ("core", "integrators", "lockstep", "realtime", "batch") if args.what == "all" else (args.what,)
+    todo = ("core", "integrators", "lockstep", "realtime", "batch", "arms") if args.what == "all" else (args.what,)
     for what in todo:
         if what == "core":
             out["core"] = bench_core()
         elif what == "integrators":
             out["integrators"] = bench_integrators(reference_substeps=args.reference_substeps)
+        elif what == "arms":
+            out["arms"] = bench_arms()
         elif what == "batch":
             out["batch"] = bench_batch(tuple(args.batch_laws.split(",")),
                                        tuple(int(b) for b in args.batch_sizes.split(",")), args.batch_duration)

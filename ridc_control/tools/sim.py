@@ -138,8 +138,27 @@ def _fmt(x):
     return f"{x:.5g}"
 
 
+def format_joint_table(summaries, scenario, n) -> str:
+    """Markdown for an n-joint arm: steady E_p per joint per law (the paper's Table 1 is for n = 2)."""
+    lines = [f"### Scenario `{scenario}`: steady E_p (rad²) per joint, window t >= one trajectory period", "",
+             "| law | " + " | ".join(f"j{j + 1}" for j in range(n)) + " | peak τ max over joints (N·m) | wall (s) |",
+             "|---" * (n + 3) + "|"]
+    for s in summaries:
+        title = LAW_TITLES.get(s["law"], s["law"])
+        if "diverged" in s:
+            lines.append(f"| {title} | diverged: {s['diverged'].split(':')[0]} |" + " |" * (n + 1))
+            continue
+        eps = s["E_p_steady"] or [None] * n
+        lines.append(f"| {title} | " + " | ".join(_fmt(v) for v in eps) +
+                     f" | {_fmt(max(s['tau_max']))} | {s['wall_time_s']:.2f} |")
+    return "\n".join(lines)
+
+
 def format_table(summaries, scenario) -> str:
     """Markdown: measured Eq (39) metrics (steady window and whole run) and the paper's Table 1."""
+    n = next((len(s["E_p"]) for s in summaries if "E_p" in s), 2)
+    if n != 2:
+        return format_joint_table(summaries, scenario, n)
     lines = [f"### Scenario `{scenario}`: tracking errors, steady window t >= one trajectory period",
              "",
              "| law | E_p j1 (rad²) | E_v j1 (rad/s)² | E_p j2 (rad²) | E_v j2 (rad/s)² | "
