@@ -25,11 +25,12 @@ from .hinf import design_hinf
 from .laws import ControlLaw
 from .trajectories import make_trajectory
 
-__all__ = ["SCENARIOS", "ScenarioError", "config_dir", "scenario_path", "load_params",
+__all__ = ["SCENARIOS", "URDF_SCENARIOS", "ScenarioError", "config_dir", "scenario_path", "load_params",
            "load_scenario", "closest", "build_plant", "build_nominal_model", "build_design", "build_basis",
            "build_law", "build_trajectory", "initial_state"]
 
-SCENARIOS = ("study", "paper", "ur5")
+SCENARIOS = ("study", "paper")          # the paper's two-link arm
+URDF_SCENARIOS = ("ur5",)               # arms from URDF (Pinocchio): README, "Any serial arm from its URDF"
 NODES = ("plant", "controller", "trajectory")
 
 
@@ -71,8 +72,8 @@ def scenario_path(scenario) -> Path:
         if not p.exists():
             raise ScenarioError(f"scenario file {p} does not exist")
         return p
-    if scenario not in SCENARIOS:
-        raise ScenarioError(f"scenario must be one of {SCENARIOS} or a .yaml path, got {scenario!r}")
+    if scenario not in SCENARIOS + URDF_SCENARIOS:
+        raise ScenarioError(f"scenario must be one of {SCENARIOS + URDF_SCENARIOS} or a .yaml path, got {scenario!r}")
     return config_dir() / f"{scenario}.yaml"
 
 

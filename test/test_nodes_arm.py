@@ -83,3 +83,17 @@ def test_joint_names_that_contradict_the_urdf_are_refused():
     assert urdf_joint_names(arm, list(UR5_JOINTS), "joints") == UR5_JOINTS
     with pytest.raises(ValueError, match="differ from the joints of ur5.urdf"):
         urdf_joint_names(arm, [f"j{i}" for i in range(6)], "joints")
+
+
+def test_per_joint_lists_must_agree_on_n():
+    from ridc_control.scenario import ScenarioError, load_scenario
+    from ridc_control.tools.suite_params import validate_node_params
+    ur5 = load_scenario("ur5")
+    names = ("kp", "kv", "hinf.q", "hinf.r", "fuzzy.input_scale", "fuzzy.basis", "joints", "nominal.urdf")
+    assert validate_node_params("controller", {k: ur5["controller"][k] for k in names})["kp"] == [100.0] * 6
+    with pytest.raises(ScenarioError, match=r"kv must have 6 entries, got 2"):
+        validate_node_params("controller", dict({k: ur5["controller"][k] for k in names}, kv=[20.0, 20.0]))
+    with pytest.raises(ScenarioError, match=r"hinf.q must have 12 entries, got 6"):
+        validate_node_params("controller", dict({k: ur5["controller"][k] for k in names}, **{"hinf.q": [1.0] * 6}))
+    with pytest.raises(ScenarioError, match=r"initial.q must have 2 entries, got 6"):
+        validate_node_params("plant", {"initial.q": [0.0] * 6})

@@ -77,6 +77,9 @@ class ParamSpec:
     high: float | None = None
     choices: tuple | None = None
     fixed_length: bool = True
+    #: 1: one entry per joint, 2: two per joint (2n), 0: not a per-joint list. A node's per-joint
+    #: lists must agree on n (:func:`joint_count_reason`); their length is not fixed by the default.
+    per_joint: int = 0
 
     def descriptor(self) -> ParameterDescriptor:
         d = ParameterDescriptor(name=self.name, description=self.description, read_only=self.read_only)
@@ -136,7 +139,8 @@ class ParamSpec:
             return f"{name} must be one of {list(self.choices)}, got {value!r}"
         if isinstance(value, (list, array.array)):
             default = self.default
-            if self.fixed_length and isinstance(default, list) and default and len(value) != len(default):
+            if (self.fixed_length and not self.per_joint and isinstance(default, list) and default
+                    and len(value) != len(default)):
                 return f"{name} must have {len(default)} entries, got {len(value)}"
             for v in value:
                 if isinstance(v, float) and not math.isfinite(v):
@@ -351,6 +355,28 @@ def mode_spec(what: str) -> ParamSpec:
                      read_only=True, choices=("lockstep", "realtime"))
 
 
+def joint_count_reason(specs: dict, values: dict):
+    """Why the per-joint lists of ``values`` disagree on the number of joints, or None.
+
+    n is the count most of them give (ties: the first declared); the first list that differs is
+    named with the length it must have, e.g. ``kp must have 2 entries, got 3``."""
+    counts = []
+    for name, spec in specs.items():
+        if spec.per_joint and name in values and isinstance(values[name], (list, tuple, array.array)):
+            counts.append((name, spec.per_joint, len(values[name])))
+    votes = {}
+    for _, k, length in counts:
+        if length % k == 0 and length:
+            votes[length // k] = votes.get(length // k, 0) + 1
+    if not votes:
+        return None
+    n = max(votes, key=lambda c: votes[c])   # dicts keep insertion order: ties go to the first
+    for name, k, length in counts:
+        if length != k * n:
+            return f"{name} must have {k * n} entries, got {length}"
+    return None
+
+
 def float_list(values) -> list:
     """A parameter default as a list of floats (YAML may give ints; the parameters are doubles)."""
     return [float(x) for x in values]
@@ -413,6 +439,11 @@ class SuiteNode(Node):
         for name, spec in self._specs.items():  # defaults too (they come from a scenario file)
             if name not in overrides:
                 spec.validated(spec.default)
+        values = {name: spec.default for name, spec in self._specs.items()}
+        values.update({name: _plain(p.value) for name, p in overrides.items() if name in self._specs})
+        reason = joint_count_reason(self._specs, values)
+        if reason:
+            raise ValueError(reason)
 
     def _coerce_set(self, parameters):
         """Runtime changes: an int where a float is declared becomes that float (``ros2 param set
@@ -459,6 +490,10 @@ class SuiteNode(Node):
             names.append(p.name)
         if not names:
             return SetParametersResult(successful=True)
+        reason = joint_count_reason(self._specs, candidate)
+        if reason:
+            self.get_logger().warning(f"rejected {', '.join(names)}: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
         try:
             built = self.validate(candidate, names)
         except ValueError as exc:

@@ -78,7 +78,7 @@ def controller_specs(d):
         ParamSpec("joints", list(d.get("joints", ["joint1", "joint2"])),
                   "joint names, in the order of the commands and of the model's joints; joint_states and "
                   "desired_state are mapped by name (ros2_control's joint_state_broadcaster does not "
-                  "promise an order)", read_only=True, fixed_length=False),
+                  "promise an order)", read_only=True, per_joint=1),
         mode_spec("one step per state sample"),
         ParamSpec("dt", f(d.get("dt", 1e-3)), "control period [s]", read_only=True, low=1e-5, high=1.0),
         ParamSpec("nominal.m1", f(d["nominal.m1"]), "nominal mass of link 1 [kg]", low=1e-6, high=1e3),
@@ -97,10 +97,10 @@ def controller_specs(d):
         ParamSpec("nominal.inertia_scale", float_list(d.get("nominal.inertia_scale", [1.0])),
                   "URDF model: rotational inertia of link i about its centre of mass times this", low=1e-6, high=1e6,
                   fixed_length=False),
-        ParamSpec("kp", arr("kp"), "proportional gains K_p (diagonal) [1/s^2]", low=1e-9, high=1e9, fixed_length=False),
-        ParamSpec("kv", arr("kv"), "derivative gains K_v (diagonal) [1/s]", low=1e-9, high=1e9, fixed_length=False),
-        ParamSpec("hinf.q", arr("hinf.q"), "diagonal of Q in Eq (28), for the error state [e; e']", low=1e-12, high=1e12, fixed_length=False),
-        ParamSpec("hinf.r", arr("hinf.r"), "diagonal of R in Eq (28); each entry must be < rho2", low=1e-12, high=1e12, fixed_length=False),
+        ParamSpec("kp", arr("kp"), "proportional gains K_p (diagonal) [1/s^2]", low=1e-9, high=1e9, per_joint=1),
+        ParamSpec("kv", arr("kv"), "derivative gains K_v (diagonal) [1/s]", low=1e-9, high=1e9, per_joint=1),
+        ParamSpec("hinf.q", arr("hinf.q"), "diagonal of Q in Eq (28), for the error state [e; e']", low=1e-12, high=1e12, per_joint=2),
+        ParamSpec("hinf.r", arr("hinf.r"), "diagonal of R in Eq (28); each entry must be < rho2", low=1e-12, high=1e12, per_joint=1),
         ParamSpec("hinf.rho2", f(d["hinf.rho2"]), "H-infinity attenuation level rho^2", low=1e-12, high=1e12),
         ParamSpec("fuzzy.basis", d.get("fuzzy.basis", "product"),
                   "fuzzy bound estimator: product (the paper's full rule grid, labels^(2n) rules) or "
@@ -108,7 +108,7 @@ def controller_specs(d):
         ParamSpec("fuzzy.centres", arr("fuzzy.centres"), "Gaussian label centres (scaled input units)", low=-1e6, high=1e6),
         ParamSpec("fuzzy.sigma", f(d["fuzzy.sigma"]), "Gaussian label width sigma", low=1e-9, high=1e6),
         ParamSpec("fuzzy.input_scale", arr("fuzzy.input_scale"), "fuzzy inputs (q1, q1', q2, q2') are divided by these",
-                  low=1e-9, high=1e9, fixed_length=False),
+                  low=1e-9, high=1e9, per_joint=2),
         ParamSpec("adaptation.lambda", f(d["adaptation.lambda"]), "leakage lambda of Eq (26) [1/s]", low=1e-12, high=1e6),
         ParamSpec("adaptation.l", f(d["adaptation.l"]), "adaptation gain: L = l I", low=1e-12, high=1e12),
         ParamSpec("adaptation.eps_f", f(d["adaptation.eps_f"]), "tanh smoothing epsilon_f of Eq (25)", low=1e-12, high=1e12),

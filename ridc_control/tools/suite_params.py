@@ -59,6 +59,10 @@ def validate_node_params(node: str, values: dict, what: str = "") -> dict:
             raise ScenarioError(f"{prefix}{exc}") from None
     full = {name: spec.default for name, spec in specs.items()}
     full.update(out)
+    from ..nodes.base_node import joint_count_reason
+    reason = joint_count_reason(specs, full)
+    if reason:
+        raise ScenarioError(f"{prefix}{reason}")
     try:
         _build(node, full)
     except (ValueError, ArithmeticError) as exc:
