@@ -162,10 +162,12 @@ def _coulomb_guess(A, b, c, tries=8):
     the guess only saves time: while the arm moves it is found in one or two solves."""
     n = b.shape[0]
     rough = c > 0
-    s = np.where(rough, np.sign(np.linalg.solve(A, b)), 0.0)
-    if np.all(s[rough] != 0):    # every joint keeps sliding: the usual case, two solves
-        u = np.linalg.solve(A, b - c * s)
-        if np.all((u * s)[rough] > 0):
+    A_inv = np.linalg.inv(A)     # one factorisation for the two solves of the usual case
+    s = np.sign(A_inv @ b)
+    s[~rough] = 0.0
+    if (s[rough] != 0).all():    # every joint keeps sliding: the usual case
+        u = A_inv @ (b - c * s)
+        if ((u * s)[rough] > 0).all():
             return u
     for _ in range(tries):
         stuck = rough & (s == 0)

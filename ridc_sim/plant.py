@@ -135,6 +135,8 @@ class Plant:
     def _step_generic(self, q, v, tau, t, dt):
         h = dt / self.substeps
         arm, fr = self.arm, self.friction
+        if self.integrator == "moreau":
+            hv, hc = h * np.diag(fr.viscous), h * fr.coulomb
         for i in range(self.substeps):
             ti = t + i * h
             if self.integrator == "rk4":
@@ -154,9 +156,9 @@ class Plant:
                 q = q + h * v
             else:
                 D, H = arm.terms(q, v)
-                A = D + h * np.diag(fr.viscous)
+                A = D + hv
                 b = D @ v + h * (self._external(tau, ti) - H)
-                v = coulomb_step(A, b, h * fr.coulomb)
+                v = coulomb_step(A, b, hc)
                 q = q + h * v
         return q, v
 
