@@ -93,16 +93,27 @@ class PerJointBoundEstimator:
         """xi_i(z_i) for every joint, shape (n, R); each row is >= 0 and sums to 1.
 
         ``z``: (2n,) inputs (q1, q1', q2, q2', ...)."""
-        mu = self.basis._stable_memberships(np.asarray(z, dtype=float))   # (2n, labels), rows sum to 1
-        # product inference on two inputs: the row sums of the outer product stay 1 (sum_a sum_b
-        # mu_a mu_b = 1 * 1), so no second normalisation is needed
-        return (mu[0::2, :, None] * mu[1::2, None, :]).reshape(self.n, self.rules)
+        b = self.basis
+        # log-memberships -(z - c)^2 / (2 sigma^2) of every input, (2n, labels); the clip keeps
+        # (z - c)^2 finite for absurd inputs (|z| > 1e150), where inf - inf would give nan
+        d = np.subtract.outer(np.asarray(z, dtype=float) * b._inv_scale_flat, b.centres)
+        np.clip(d, -1e150, 1e150, out=d)
+        np.multiply(d, d, out=d)
+        np.multiply(d, b._neg_inv_two_var, out=d)
+        # product inference per joint is a sum of logs; normalising each joint's 25 rules in the
+        # log domain (subtract the maximum, exp, divide by the sum) is Eq (10) for (q_i, q'_i)
+        # without underflow far outside the labels (the arm may start at q = 4 rad)
+        lg = (d[0::2, :, None] + d[1::2, None, :]).reshape(self.n, self.rules)
+        lg -= lg.max(axis=1)[:, None]
+        np.exp(lg, out=lg)
+        lg /= lg.sum(axis=1)[:, None]
+        return lg
 
     def evaluate(self, z):
         """rho_i(z_i) = Theta_i^T xi_i(z_i), shape (n,); remembers xi for :meth:`update`."""
         xi = self.basis_functions(z)
         self._xi = xi
-        return np.einsum("ij,ij->i", self._theta, xi)
+        return (self._theta * xi).sum(axis=1)
 
     def update(self, s):
         """Theta_i <- Theta_i + dt (-lambda Theta_i + L_i xi_i |s_i|), xi from the last evaluate().

@@ -114,8 +114,9 @@ class Plant:
                 self._check(np.array((q1, q2)), np.array((v1, v2)), t + dt)
             return np.array((q1, q2)), np.array((v1, v2)), np.array((t1, t2))
         tau = self.saturate(tau)
+        step = self._step_moreau if self.integrator == "moreau" else self._step_generic
         try:
-            q_next, v_next = self._step_generic(np.asarray(q, float), np.asarray(v, float), tau, t, dt)
+            q_next, v_next = step(np.asarray(q, float), np.asarray(v, float), tau, t, dt)
         except (ArithmeticError, np.linalg.LinAlgError):
             raise PlantDivergedError(t + dt, q, v, "non-finite state") from None
         self._check(q_next, v_next, t + dt)
@@ -123,6 +124,9 @@ class Plant:
 
     def _check(self, q, v, t):
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        # the usual case in two numpy calls (a NaN fails the comparison, an inf the sum's test)
+        if float(np.abs(v).max()) <= self.velocity_limit and math.isfinite(float(q.sum())):
+            return
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise PlantDivergedError(t, q, v, "non-finite state")
         if np.max(np.abs(v)) > self.velocity_limit:
@@ -131,6 +135,44 @@ class Plant:
     # --- generic numpy path (any ArmModel) ---------------------------------------------------
     def _external(self, tau, t):
         return tau + self.disturbance(t) if self.disturbance is not None else tau
+
+    def _step_moreau(self, q, v, tau, t, dt):
+        """The moreau step of :meth:`_step_generic` for any n, in fewer numpy calls: the
+        disturbance of all substeps at once, and while every rough joint slides, one inverse
+        and two products (the exact solver decides when the sliding guess fails)."""
+        n_sub = self.substeps
+        h = dt / n_sub
+        arm, fr = self.arm, self.friction
+        key = (h, n_sub)
+        if getattr(self, "_moreau_key", None) != key:
+            self._moreau_key = key
+            self._hv = h * np.diag(fr.viscous)
+            self._hc = h * fr.coulomb
+            self._all_rough = bool(np.all(fr.coulomb > 0))
+        hv, hc = self._hv, self._hc
+        dist = self.disturbance
+        if dist is None:
+            ext = np.broadcast_to(tau, (n_sub, self.n))
+        elif isinstance(dist, PayloadDisturbance) and not dist._cos_form:
+            ts = t + np.arange(n_sub) * h
+            ext = tau + dist.amplitude * np.sin(dist.omega * ts[:, None] + dist.phase)
+        else:
+            ext = [self._external(tau, t + i * h) for i in range(n_sub)]
+        inv = np.linalg.inv
+        sign = np.sign
+        for i in range(n_sub):
+            D, H = arm.terms(q, v)
+            A = D + hv
+            b = D @ v + h * (ext[i] - H)
+            if self._all_rough:
+                A_inv = inv(A)
+                s = sign(A_inv @ b)
+                u = A_inv @ (b - hc * s)
+                v = u if (u * s > 0).all() else coulomb_step(A, b, hc)
+            else:
+                v = coulomb_step(A, b, hc)
+            q = q + h * v
+        return q, v
 
     def _step_generic(self, q, v, tau, t, dt):
         h = dt / self.substeps
