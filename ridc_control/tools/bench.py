@@ -119,7 +119,7 @@ def bench_integrators(law="ffc", reference_substeps=1000):
     return {"reference": ref, "rows": rows}
 
 
-def bench_arms(sizes=(2, 3, 6, 7), repeats=3, states=200):
+def bench_arms(sizes=(2, 3, 6, 7), repeats=7, states=200):
     """Cost of one control step (ffc, per-joint estimator) and one plant period (moreau x2, the
     study's integrator) for arms of n joints from URDF (Pinocchio): the UR5 for n = 6, a uniform
     chain (ridc_sim.urdf_arm.chain_urdf) for the others. Baseline in the same run: the paper's
@@ -147,8 +147,10 @@ def bench_arms(sizes=(2, 3, 6, 7), repeats=3, states=200):
         def ploop():
             for q, v, *_ in xs:
                 plant.step(q, v, tau, 0.1, 1e-3)
-        c = min(timeit.repeat(loop, number=3, repeat=repeats)) / (3 * states)
-        pl = min(timeit.repeat(ploop, number=3, repeat=repeats)) / (3 * states)
+        # CPU time of this process, best of ``repeats``: on a shared machine, time spent waiting
+        # for a core is not the step's (as ``bench batch`` measures)
+        c = min(timeit.repeat(loop, number=3, repeat=repeats, timer=time.process_time)) / (3 * states)
+        pl = min(timeit.repeat(ploop, number=3, repeat=repeats, timer=time.process_time)) / (3 * states)
         return c * 1e6, pl * 1e6
 
     p = load_scenario("study")
@@ -170,7 +172,7 @@ def bench_arms(sizes=(2, 3, 6, 7), repeats=3, states=200):
             rows.append({"n": n, "arm": name, "control_step_us": c, "plant_period_us": pl,
                          "rules": ctrl.estimator.size, "riccati_residual": design.residual})
     print(f"\n## Arms from URDF: cost against n (ffc with the per-joint estimator; plant moreau x2; "
-          f"{states} states, best of {repeats})")
+          f"{states} states, CPU time, best of {repeats})")
     print(f"baseline, same run: two-link analytic fast path, ffc (product basis, 625 rules) "
           f"{base[0]:.1f} µs / step, plant {base[1]:.1f} µs / period")
     print("| n | arm | rules | control step (µs) | / baseline | plant period (µs) | / baseline | Riccati residual |")
