@@ -27,11 +27,11 @@ import time
 import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
-from .base_node import (RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode,
-                                    float_list, mode_spec, ns_to_stamp, rt_specs, run_node, stop_requested)
+from .base_node import (LATCHED, RELIABLE_1K, TOPICS, DeadlineLoop, HotLoop, ParamSpec, SuiteNode, float_list,
+                        mode_spec, ns_to_stamp, rt_specs, run_node, stop_requested, urdf_joint_names)
 from ..scenario import build_plant, initial_state, load_scenario
 
 STATUS_FIELDS = ("stamp", "step", "dropped_commands", "done", "paused")
@@ -48,16 +48,31 @@ def plant_specs(defaults: dict):
         ParamSpec("arm.r1", f(d["arm.r1"]), "true length of link 1 [m]", low=1e-6, high=100.0),
         ParamSpec("arm.r2", f(d["arm.r2"]), "true length of link 2 [m]", low=1e-6, high=100.0),
         ParamSpec("arm.g", f(d["arm.g"]), "gravity [m/s^2]", low=0.0, high=100.0),
-        ParamSpec("friction.coulomb", float_list(d["friction.coulomb"]), "Coulomb friction per joint [N m]", low=0.0, high=1e4),
-        ParamSpec("friction.viscous", float_list(d["friction.viscous"]), "viscous friction per joint [N m s/rad]", low=0.0, high=1e4),
+        ParamSpec("arm.urdf", str(d.get("arm.urdf", "")), "URDF of the true arm (a shipped name such as ur5.urdf, "
+                  "or a path), through Pinocchio; empty = the analytic two-link arm of arm.m1..r2", read_only=True),
+        ParamSpec("arm.mass_scale", float_list(d.get("arm.mass_scale", [1.0])),
+                  "URDF arm: mass of link i times this (one per link, or one for all)", low=1e-6, high=1e6, fixed_length=False),
+        ParamSpec("arm.com_shift", float_list(d.get("arm.com_shift", [0.0, 0.0, 0.0])),
+                  "URDF arm: centre of mass of link i moved by (dx, dy, dz) [m] in the link frame (3 per link, "
+                  "or 3 for all)", low=-100.0, high=100.0, fixed_length=False),
+        ParamSpec("arm.inertia_scale", float_list(d.get("arm.inertia_scale", [1.0])),
+                  "URDF arm: rotational inertia of link i about its centre of mass times this", low=1e-6, high=1e6,
+                  fixed_length=False),
+        ParamSpec("friction.coulomb", float_list(d["friction.coulomb"]), "Coulomb friction per joint [N m]", low=0.0, high=1e4, per_joint=1),
+        ParamSpec("friction.viscous", float_list(d["friction.viscous"]), "viscous friction per joint [N m s/rad]", low=0.0, high=1e4, per_joint=1),
         ParamSpec("friction.sign", d.get("friction.sign", "tanh"), "sign model of rk4/euler: tanh or sign", choices=("tanh", "sign")),
         ParamSpec("friction.v_scale", f(d.get("friction.v_scale", 1e-3)), "tanh velocity scale v_s [rad/s]", low=1e-9, high=10.0),
         ParamSpec("disturbance.amplitude", float_list(d["disturbance.amplitude"]),
-                  "payload disturbance amplitudes: delta = [a1 sin t, a2 cos t] [N m]", low=-1e4, high=1e4),
+                  "payload disturbance amplitudes: delta = [a1 sin t, a2 cos t] [N m]", low=-1e4, high=1e4, per_joint=1),
+        ParamSpec("disturbance.omega", f(d.get("disturbance.omega", 1.0)), "payload disturbance angular frequency [rad/s]",
+                  low=0.0, high=1e4),
+        ParamSpec("disturbance.phase", float_list(d.get("disturbance.phase", [0.0, math.pi / 2])),
+                  "payload disturbance phases: delta_i = a_i sin(omega t + phase_i) [rad] (one per joint)",
+                  low=-1e3, high=1e3, per_joint=1),
         ParamSpec("torque_limit", float_list(d.get("torque_limit", [0.0, 0.0])),
-                  "actuator limit per joint [N m]; 0 = none", low=0.0, high=1e6),
-        ParamSpec("initial.q", float_list(d["initial.q"]), "initial joint positions [rad]", low=-1e3, high=1e3),
-        ParamSpec("initial.qd", float_list(d.get("initial.qd", [0.0, 0.0])), "initial joint velocities [rad/s]", low=-1e3, high=1e3),
+                  "actuator limit per joint [N m]; 0 = none", low=0.0, high=1e6, per_joint=1),
+        ParamSpec("initial.q", float_list(d["initial.q"]), "initial joint positions [rad]", low=-1e3, high=1e3, per_joint=1),
+        ParamSpec("initial.qd", float_list(d.get("initial.qd", [0.0, 0.0])), "initial joint velocities [rad/s]", low=-1e3, high=1e3, per_joint=1),
         ParamSpec("integrator", d.get("integrator", "rk4"), "rk4, euler or moreau (implicit stick-slip friction)",
                   choices=("rk4", "euler", "moreau")),
         ParamSpec("substeps", int(d.get("substeps", 10)), "integrator substeps per control period", low=1, high=100000),
@@ -66,7 +81,7 @@ def plant_specs(defaults: dict):
         ParamSpec("command_timeout", 5.0, "lockstep: seconds to wait for a command before failing; "
                   "realtime: seconds without a command before zero torque", low=1e-3, high=1e4),
         ParamSpec("joint_names", list(d.get("joint_names", ["joint1", "joint2"])),
-                  "joint names published in joint_states (JointState.name)", read_only=True),
+                  "joint names published in joint_states (JointState.name)", read_only=True, per_joint=1),
         ParamSpec("autostart", True, "start when the loop is connected: a controller (reading joint_states, "
                   "publishing effort_controller/commands) and, in lockstep, a trajectory node (reading /clock, "
                   "publishing the controller's desired_state); otherwise wait for ~/start"),
@@ -103,7 +118,7 @@ class PlantNode(SuiteNode):
         self.mode = p["mode"]
         self.plant = build_plant(p)
         self.n = self.plant.n
-        self.joint_names = list(p["joint_names"])
+        self.joint_names = urdf_joint_names(self.plant.arm, list(p["joint_names"]), "joint_names")
         if len(self.joint_names) != self.n or len(set(self.joint_names)) != self.n:
             raise ValueError(f"joint_names must name the arm's {self.n} joints once each, got {self.joint_names}")
         self.dt_ns = int(round(p["dt"] * 1e9))
@@ -111,6 +126,10 @@ class PlantNode(SuiteNode):
         self.pub_state = self.create_publisher(JointState, TOPICS["joint_states"], RELIABLE_1K)
         self.pub_status = self.create_publisher(Float64MultiArray, "~/status", 10)
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], RELIABLE_1K) if self.mode == "lockstep" else None
+        urdf = getattr(self.plant.arm, "urdf", None)
+        if urdf is not None:   # so that a ROS install can show the arm (robot_state_publisher, RViz)
+            self.pub_description = self.create_publisher(String, TOPICS["robot_description"], LATCHED)
+            self.pub_description.publish(String(data=urdf.read_text(encoding="utf-8")))
         self.cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"], self.on_command, RELIABLE_1K)
         self.hot_subscriptions = [self.cmd_sub]
         self.create_service(Trigger, "~/reset", self.on_reset)
