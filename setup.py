@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/sweeps", glob("config/sweeps/*.yaml")),
+        ("share/" + package_name + "/config/tuning", glob("config/tuning/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
@@ -37,6 +38,7 @@ setup(
             "ridc-analyze = ridc_control.tools.analyze:main",
             "ridc-bench = ridc_control.tools.bench:main",
             "ridc-sweep = ridc_control.tools.sweep:main",
+            "ridc-tune = ridc_control.tools.tune:main",
         ],
     },
 )
