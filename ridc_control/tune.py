@@ -14,8 +14,8 @@ A tuning spec (YAML)::
                                              # and `failure_threshold` are used
     search_space:                   # controller keys, as `ridc-sim --set controller.KEY=...`
       controller.kp:     {low: 25, high: 400, log: true}                  # one value for both joints
-      controller.hinf.q: {low: 10, high: 1.0e6, log: true, groups: [[0, 1], [2, 3]]}
-      controller.adaptation.l: {low: 10, high: 1.0e6, log: true}
+      controller.hinf.q: {low: 10, high: 1.0e+6, log: true, groups: [[0, 1], [2, 3]]}
+      controller.adaptation.l: {low: 10, high: 1.0e+6, log: true}
     objective: {window: steady, divergence_penalty: 10.0, max_saturation: 0.1, saturation_penalty: 10.0,
                 max_dtau: 0.5, chatter_penalty: 1.0}
     heldout: {samples: 1000, seed: 2026, duration: 20.0, compare_base: true}
@@ -146,6 +146,9 @@ class TuneSpec:
 
 
 def _num(key, value, positive=False, integer=False, minimum=None):
+    if isinstance(value, str):
+        hint = " (YAML reads 1.0e6 as text: write 1.0e+6)" if "e" in value.lower() else ""
+        raise TuneSpecError(f"{key} must be a finite number, got the text {value!r}{hint}")
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise TuneSpecError(f"{key} must be a finite number, got {value!r}")
     if integer and int(value) != value:
@@ -484,6 +487,7 @@ def run_tuning(spec: TuneSpec, out, executor: Executor, progress=None):
     finished trials. Returns {law: optuna.Study} and info (wall time, loops run, trials run here)."""
     optuna = _optuna()
     from optuna.trial import TrialState
+    Path(out).mkdir(parents=True, exist_ok=True)
     storage = optuna.storages.RDBStorage(storage_url(out))
     studies = {law: _open_study(spec, law, storage) for law in spec.laws}
     arms = draw_samples(spec.train)

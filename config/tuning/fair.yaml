@@ -15,8 +15,8 @@ search_space:               # around the study's gains; log ranges
   controller.hinf.r: {low: 5.0e-05, high: 0.005, log: true}          # study 5e-4
   controller.hinf.rho2: {low: 0.001, high: 10.0, log: true}          # study 1; needs r < rho2
   controller.adaptation.lambda: {low: 0.01, high: 50.0, log: true}   # 1/s (study 1)
-  controller.adaptation.l: {low: 100.0, high: 1.0e6, log: true}      # study 3e4
-  controller.adaptation.eps_f: {low: 1.0, high: 1.0e5, log: true}    # study 1000
+  controller.adaptation.l: {low: 100.0, high: 1.0e+6, log: true}      # study 3e4
+  controller.adaptation.eps_f: {low: 1.0, high: 1.0e+5, log: true}    # study 1000
   controller.fuzzy.input_scale: {low: 0.25, high: 8.0, log: true, groups: [[0, 2], [1, 3]]}  # positions, velocities
 objective:
   window: steady            # mean over the arms of E_p,1 + E_p,2 in t >= 2 pi s

@@ -1,0 +1,214 @@
+"""ridc-tune: a tiny study (two laws, 4 trials of 2 arms, 0.25 s runs) is deterministic for a seed
+whatever the executor, resumes exactly where it stopped (also after an interruption mid-generation),
+prunes infeasible designs with their reason, refuses bad specs naming the key, and writes a best
+parameter file that ridc-sim and controller_node load with the tuned values."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from conftest import ROOT
+from ridc_control.scenario import load_scenario
+from ridc_control.tune import (Executor, TuneSpecError, best_draws, best_scenario, candidate_params,
+                               parse_tune_spec, run_tuning, write_scenario)
+
+BIN = ROOT / ".venv" / "bin" if (ROOT / ".venv" / "bin" / "ridc-sim").exists() else None
+
+
+def tiny(**changes):
+    raw = {
+        "scenario": "study", "laws": ["fbc", "idc"], "trials": 4, "samples": 2, "seed": 5, "generation": 2,
+        "duration": 0.25,
+        "uncertainty": str(ROOT / "config" / "sweeps" / "robustness.yaml"),
+        "search_space": {
+            "controller.kp": {"low": 50.0, "high": 200.0, "log": True},
+            "controller.hinf.r": {"low": 1e-4, "high": 1e-2, "log": True},
+            "controller.adaptation.l": {"low": 100.0, "high": 1e5, "log": True},
+            "controller.fuzzy.input_scale": {"low": 0.5, "high": 2.0, "groups": [[0, 2], [1, 3]]},
+        },
+        "objective": {"window": "whole"},
+        "heldout": {"samples": 0, "seed": 6},
+        "sampler": {"n_startup_trials": 2},
+    }
+    raw.update(changes)
+    return raw
+
+
+def history(studies):
+    """Everything a trial's outcome is: law, number, state, params, value, reason."""
+    out = []
+    for law, s in studies.items():
+        for t in sorted(s.get_trials(), key=lambda t: t.number):
+            out.append((law, t.number, t.state.name, t.params, t.value,
+                        t.user_attrs.get("pruned_reason"), t.user_attrs.get("mean_tracking")))
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The tiny study run straight through, in this process."""
+    out = tmp_path_factory.mktemp("ref")
+    spec = parse_tune_spec(tiny())
+    ex = Executor(workers=1)
+    try:
+        studies, _ = run_tuning(spec, out, ex)
+    finally:
+        ex.close()
+    return spec, out, history(studies)
+
+
+def test_tiny_study_is_deterministic_for_a_seed_whatever_the_executor(reference, tmp_path):
+    spec, _, ref = reference
+    assert len(ref) == 8 and all(h[2] == "COMPLETE" for h in ref), ref
+    # TPE moved: not every trial of a law has the same parameters, and each trial has its own objective
+    assert len({json.dumps(h[3], sort_keys=True) for h in ref if h[0] == "fbc"}) == 4
+    ex = Executor(workers=2)
+    try:
+        studies, _ = run_tuning(parse_tune_spec(tiny()), tmp_path, ex)
+    finally:
+        ex.close()
+    assert history(studies) == ref
+    other, _ = run_tuning(parse_tune_spec(tiny(seed=7)), tmp_path / "seed7", Executor(workers=1))
+    assert history(other) != ref, "another seed must give another study"
+
+
+class _Interrupted(Exception):
+    pass
+
+
+class _DiesOnSecondGeneration(Executor):
+    def __init__(self):
+        super().__init__(workers=1)
+        self.calls = 0
+
+    def map(self, tasks, done=None):
+        self.calls += 1
+        if self.calls == 2:
+            raise _Interrupted()
+        return super().map(tasks, done)
+
+
+def test_resumed_study_continues_where_it_stopped(reference, tmp_path):
+    _, _, ref = reference
+    # stopped at a generation boundary (a smaller budget), then extended
+    first, _ = run_tuning(parse_tune_spec(tiny(trials=2)), tmp_path / "a", Executor(workers=1))
+    assert len(history(first)) == 4
+    resumed, info = run_tuning(parse_tune_spec(tiny()), tmp_path / "a", Executor(workers=1))
+    assert info["trials_run_here"] == {"fbc": 2, "idc": 2}
+    assert history(resumed) == ref
+    # killed mid-generation: the asked-but-untold trials are re-run with their stored parameters
+    with pytest.raises(_Interrupted):
+        run_tuning(parse_tune_spec(tiny()), tmp_path / "b", _DiesOnSecondGeneration())
+    import optuna
+    stale = optuna.load_study(study_name="fbc", storage=f"sqlite:///{tmp_path / 'b' / 'study.db'}")
+    assert [t.state.name for t in stale.get_trials()] == ["COMPLETE", "COMPLETE", "RUNNING", "RUNNING"]
+    resumed, info = run_tuning(parse_tune_spec(tiny()), tmp_path / "b", Executor(workers=1))
+    assert info["trials_run_here"] == {"fbc": 2, "idc": 2}
+    assert history(resumed) == ref
+    # a finished study is not run again; another spec in the same directory is refused
+    _, info = run_tuning(parse_tune_spec(tiny()), tmp_path / "b", Executor(workers=1))
+    assert info["trials_run_here"] == {"fbc": 0, "idc": 0}
+    with pytest.raises(TuneSpecError, match="another spec"):
+        run_tuning(parse_tune_spec(tiny(samples=3)), tmp_path / "b", Executor(workers=1))
+
+
+def test_infeasible_candidates_are_pruned_with_their_reason(tmp_path):
+    space = {"controller.hinf.r": {"low": 0.5, "high": 0.9},           # every r >= rho^2 ...
+             "controller.hinf.rho2": {"low": 0.01, "high": 0.4},       # ... so R^-1 - I/rho^2 is not PD
+             "controller.kp": {"low": 50.0, "high": 200.0}}
+    lam = {"controller.adaptation.lambda": {"low": 2000.0, "high": 5000.0}, "controller.kp": {"low": 50.0, "high": 200.0}}
+    ex = Executor(workers=1)
+    s1, _ = run_tuning(parse_tune_spec(tiny(search_space=space)), tmp_path / "hinf", ex)
+    s2, _ = run_tuning(parse_tune_spec(tiny(search_space=lam, laws=["afc", "idc"])), tmp_path / "lam", ex)
+    for studies, law, why in ((s1, "fbc", "R^-1 - I/rho^2 must be positive definite"), (s2, "afc", "lambda * dt")):
+        trials = studies[law].get_trials()
+        assert [t.state.name for t in trials] == ["PRUNED"] * 4
+        for t in trials:
+            assert why in t.user_attrs["pruned_reason"], t.user_attrs
+        # the rest of the study went on: idc (kp only) completed every trial
+        assert [t.state.name for t in studies["idc"].get_trials()] == ["COMPLETE"] * 4
+        assert best_draws(studies[law]) is None
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"search_space": {"controller.nominal.m1": {"low": 1.0, "high": 2.0}}}, "search_space.controller.nominal.m1"),
+    ({"search_space": {"controller.kp": {"low": 5.0, "high": 1.0}}}, "impossible range"),
+    ({"search_space": {"controller.kp": {"low": 0.0, "high": 1.0, "log": True}}}, "log range needs low > 0"),
+    ({"search_space": {"controller.hinf.q": {"low": 1.0, "high": 2.0, "groups": [[0, 1], [1, 3]]}}}, "groups"),
+    ({"search_space": {"controller.kp": {"low": 1.0, "high": "1.0e6"}}}, "write 1.0e+6"),
+    ({"heldout": {"seed": 5}}, "heldout.seed"),
+    ({"trials": 0}, "trials must be > 0"),
+    ({"objective": {"max_saturation": 2.0}}, "objective.max_saturation"),
+    ({"colour": "red"}, "unknown spec key"),
+    ({"search_space": {"controller.hinf.r": {"low": 1e-4, "high": 1e-3}}}, "no parameter that law 'idc' uses"),
+])
+def test_bad_specs_are_refused_naming_the_key(change, words):
+    with pytest.raises(TuneSpecError, match=None) as err:
+        parse_tune_spec(tiny(**change))
+    assert words in str(err.value)
+
+
+def test_cli_refuses_a_bad_spec_in_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(tiny(trials=-1)))
+    from ridc_control.tools.tune import main
+    proc = subprocess.run([sys.executable, "-c", "import sys; from ridc_control.tools.tune import main; "
+                           f"sys.exit(main([{str(bad)!r}, '--out', {str(tmp_path / 'o')!r}]))"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["ridc-tune: trials must be > 0, got -1"]
+    assert callable(main)
+
+
+def _tuned_file(reference, tmp_path):
+    spec, out, _ = reference
+    import optuna
+    study = optuna.load_study(study_name="fbc", storage=f"sqlite:///{out / 'study.db'}")
+    draws = best_draws(study)
+    path = write_scenario(tmp_path / "best_fbc.yaml", best_scenario(spec, "fbc", draws), header="test")
+    return path, candidate_params(spec, "fbc", draws)["controller"]
+
+
+def test_best_file_loads_in_ridc_sim(reference, tmp_path):
+    path, tuned = _tuned_file(reference, tmp_path)
+    loaded = load_scenario(str(path))
+    for key in ("law", "kp", "hinf.r", "adaptation.l", "fuzzy.input_scale"):
+        assert loaded["controller"][key] == tuned[key], key
+    assert tuned["kp"] != load_scenario("study")["controller"]["kp"]
+    out = tmp_path / "sim.json"
+    proc = subprocess.run([sys.executable, "-m", "ridc_control.tools.sim", "--scenario", str(path), "--law", "fbc",
+                           "--duration", "0.25", "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    from ridc_control.tools.sim import run_one
+    with_tuned, _ = run_one("fbc", "study", duration=0.25, overrides={"controller": tuned})
+    with_study, _ = run_one("fbc", "study", duration=0.25)
+    metrics = json.loads(out.read_text())
+    assert metrics["E_p"] == with_tuned["E_p"] != with_study["E_p"]
+
+
+def test_best_file_loads_in_controller_node(reference, tmp_path, monkeypatch):
+    pytest.importorskip("rclpy")
+    from nodes_helpers import ProcessSet, RosClient, fresh_ros_env
+    env = fresh_ros_env()
+    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
+        monkeypatch.setenv(key, env[key])
+    path, tuned = _tuned_file(reference, tmp_path)
+    procs = ProcessSet(env, tmp_path)
+    ros = None
+    try:
+        node = procs.node("controller_node", path)
+        assert node.wait_for_output(r"controller ready: law fbc", timeout=60), node.text()
+        ros = RosClient(env)
+        names = ["law", "kp", "hinf.r", "adaptation.l", "fuzzy.input_scale"]
+        got = ros.get_parameters("controller", names)
+        assert got == {k: tuned[k] for k in names}
+    finally:
+        if ros is not None:
+            ros.close()
+        left = procs.close()
+    assert not left
