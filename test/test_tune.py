@@ -207,8 +207,33 @@ def test_best_file_loads_in_controller_node(reference, tmp_path, monkeypatch):
         names = ["law", "kp", "hinf.r", "adaptation.l", "fuzzy.input_scale"]
         got = ros.get_parameters("controller", names)
         assert got == {k: tuned[k] for k in names}
+        assert got["kp"] != load_scenario("study")["controller"]["kp"], "the tuned kp must differ from the study's"
     finally:
         if ros is not None:
             ros.close()
         left = procs.close()
     assert not left
+
+
+def test_cli_writes_the_run_directory(tmp_path):
+    spec = tmp_path / "tiny.yaml"
+    spec.write_text(yaml.safe_dump(tiny(trials=2, heldout={"samples": 2, "seed": 6})))
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "ridc_control.tools.tune", str(spec), "--out", str(out),
+                           "--workers", "1"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((out / "summary.json").read_text())
+    import csv
+    trials = list(csv.DictReader(open(out / "trials.csv")))
+    assert [(r["law"], r["trial"]) for r in trials] == [("fbc", "0"), ("fbc", "1"), ("idc", "0"), ("idc", "1")]
+    for law in ("fbc", "idc"):
+        best = doc["laws"][law]
+        vals = [float(r["value"]) for r in trials if r["law"] == law]
+        assert best["best_value"] == min(vals)
+        loaded = load_scenario(str(out / "best" / f"{law}.yaml"))["controller"]
+        assert loaded["law"] == law and loaded["kp"] == [best["best_params"]["controller.kp"]] * 2
+    runs = list(csv.DictReader(open(out / "heldout" / "runs.csv")))
+    assert sorted({r["law"] for r in runs}) == ["fbc_study", "fbc_tuned", "idc_study", "idc_tuned"]
+    assert len(runs) == 2 * 4
+    assert set(doc["heldout"]["laws"]) == {"fbc_study", "fbc_tuned", "idc_study", "idc_tuned"}
+    assert (out / "convergence.png").stat().st_size > 0 and (out / "report.md").exists()
