@@ -19,7 +19,7 @@ A tuning spec (YAML)::
     objective: {window: steady, divergence_penalty: 10.0, max_saturation: 0.1, saturation_penalty: 10.0,
                 max_dtau: 0.5, chatter_penalty: 1.0}
     heldout: {samples: 1000, seed: 2026, duration: 20.0, compare_base: true}
-    sampler: {n_startup_trials: 8}
+    sampler: {n_startup_trials: 8, start_from_base: true}   # trial 0 = the base scenario's gains
 
 Search-space entries: ``low``, ``high``, ``log`` (default false), ``relative`` (the draw
 multiplies the base value), ``groups`` (for list values: lists of entry indices that share
@@ -76,7 +76,7 @@ IDC_KEYS = ("controller.kp", "controller.kv")   # idc has no H-infinity or fuzzy
 OBJECTIVE_DEFAULTS = {"window": "steady", "divergence_penalty": 10.0, "max_saturation": 0.1,
                       "saturation_penalty": 10.0, "max_dtau": 0.5, "chatter_penalty": 1.0}
 HELDOUT_DEFAULTS = {"samples": 1000, "seed": None, "duration": None, "compare_base": True}
-SAMPLER_DEFAULTS = {"n_startup_trials": 8}
+SAMPLER_DEFAULTS = {"n_startup_trials": 8, "start_from_base": True}
 
 
 class TuneSpecError(ValueError):
@@ -317,6 +317,11 @@ def parse_tune_spec(raw, trials=None, samples=None, seed=None, spec_path=None) -
 
     def check_sampler(s):
         s["n_startup_trials"] = _num("sampler.n_startup_trials", s["n_startup_trials"], integer=True, minimum=0)
+        if not isinstance(s["start_from_base"], bool):
+            raise TuneSpecError(f"sampler.start_from_base must be true or false, got {s['start_from_base']!r}")
+        if s["start_from_base"]:
+            for p in space:
+                base_draws(p)
 
     sampler = _options("sampler", raw.get("sampler"), SAMPLER_DEFAULTS, check_sampler)
     raw.update(objective=objective, heldout=heldout, sampler=sampler)
@@ -332,6 +337,26 @@ def load_tune_spec(path, trials=None, samples=None, seed=None) -> TuneSpec:
     except (OSError, yaml.YAMLError) as exc:
         raise TuneSpecError(f"cannot read tuning spec {path}: {exc}") from None
     return parse_tune_spec(raw, trials, samples, seed, spec_path=path)
+
+
+def base_draws(p: SearchParam) -> dict:
+    """The draws {optuna name: value} that give the base scenario's value of ``p`` (trial 0 of a
+    study with ``sampler.start_from_base``); refused when the base value is outside the range."""
+    if p.groups is None:
+        vals = {p.key: 1.0 if p.relative else float(p.base)}
+    else:
+        vals = {}
+        for name, g in zip(p.names(), p.groups):
+            entries = {1.0 if p.relative else float(p.base[i]) for i in g}
+            if len(entries) != 1:
+                raise TuneSpecError(f"search_space.{p.key}: the base value {p.base} differs within the group {g}, so "
+                                    f"it is not a point of the search space; set sampler.start_from_base: false")
+            vals[name] = entries.pop()
+    for name, x in vals.items():
+        if not p.low <= x <= p.high:
+            raise TuneSpecError(f"search_space.{p.key}: the base scenario's value {x:g} is outside [{p.low:g}, {p.high:g}]; "
+                                f"widen the range or set sampler.start_from_base: false")
+    return vals
 
 
 # --- candidates and their objective ---------------------------------------------------------------
@@ -513,6 +538,13 @@ def run_tuning(spec: TuneSpec, out, executor: Executor, progress=None):
             if k <= 0:
                 continue
             study.sampler = _sampler(spec, law, n_done)
+            if n_done == 0 and spec.sampler["start_from_base"]:
+                # trial 0 is the base design: every law starts from the same gains, and the tuned
+                # gains are never worse than them on the training arms
+                draws = {}
+                for sp in spec.space_for(law):
+                    draws.update(base_draws(sp))
+                study.enqueue_trial(draws)
             for _ in range(k):
                 trial = study.ask()
                 for sp in spec.space_for(law):

@@ -67,6 +67,10 @@ def test_tiny_study_is_deterministic_for_a_seed_whatever_the_executor(reference,
     assert len(ref) == 8 and all(h[2] == "COMPLETE" for h in ref), ref
     # TPE moved: not every trial of a law has the same parameters, and each trial has its own objective
     assert len({json.dumps(h[3], sort_keys=True) for h in ref if h[0] == "fbc"}) == 4
+    # trial 0 of every law is the base scenario's design (sampler.start_from_base, the default)
+    study = load_scenario("study")["controller"]
+    fbc0 = next(h for h in ref if h[:2] == ("fbc", 0))[3]
+    assert candidate_params(spec, "fbc", fbc0)["controller"] == dict(study, law="fbc")
     ex = Executor(workers=2)
     try:
         studies, _ = run_tuning(parse_tune_spec(tiny()), tmp_path, ex)
@@ -123,8 +127,9 @@ def test_infeasible_candidates_are_pruned_with_their_reason(tmp_path):
              "controller.kp": {"low": 50.0, "high": 200.0}}
     lam = {"controller.adaptation.lambda": {"low": 2000.0, "high": 5000.0}, "controller.kp": {"low": 50.0, "high": 200.0}}
     ex = Executor(workers=1)
-    s1, _ = run_tuning(parse_tune_spec(tiny(search_space=space)), tmp_path / "hinf", ex)
-    s2, _ = run_tuning(parse_tune_spec(tiny(search_space=lam, laws=["afc", "idc"])), tmp_path / "lam", ex)
+    cold = {"n_startup_trials": 2, "start_from_base": False}   # the study's gains are outside these ranges
+    s1, _ = run_tuning(parse_tune_spec(tiny(search_space=space, sampler=cold)), tmp_path / "hinf", ex)
+    s2, _ = run_tuning(parse_tune_spec(tiny(search_space=lam, laws=["afc", "idc"], sampler=cold)), tmp_path / "lam", ex)
     for studies, law, why in ((s1, "fbc", "R^-1 - I/rho^2 must be positive definite"), (s2, "afc", "lambda * dt")):
         trials = studies[law].get_trials()
         assert [t.state.name for t in trials] == ["PRUNED"] * 4
@@ -146,6 +151,7 @@ def test_infeasible_candidates_are_pruned_with_their_reason(tmp_path):
     ({"objective": {"max_saturation": 2.0}}, "objective.max_saturation"),
     ({"colour": "red"}, "unknown spec key"),
     ({"search_space": {"controller.hinf.r": {"low": 1e-4, "high": 1e-3}}}, "no parameter that law 'idc' uses"),
+    ({"search_space": {"controller.kp": {"low": 200.0, "high": 400.0}}}, "outside [200, 400]"),
 ])
 def test_bad_specs_are_refused_naming_the_key(change, words):
     with pytest.raises(TuneSpecError, match=None) as err:
@@ -237,3 +243,17 @@ def test_cli_writes_the_run_directory(tmp_path):
     assert len(runs) == 2 * 4
     assert set(doc["heldout"]["laws"]) == {"fbc_study", "fbc_tuned", "idc_study", "idc_tuned"}
     assert (out / "convergence.png").stat().st_size > 0 and (out / "report.md").exists()
+
+
+def test_dask_scheduler_gives_the_local_study(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    _, _, ref = reference
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, silence_logs=40) as cluster:
+        ex = Executor(scheduler=cluster.scheduler_address)   # the way --scheduler tcp://HOST:PORT connects
+        try:
+            assert "2 workers" in ex.where
+            studies, _ = run_tuning(parse_tune_spec(tiny()), tmp_path, ex)
+        finally:
+            ex.close()
+    assert history(studies) == ref

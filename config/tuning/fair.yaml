@@ -26,4 +26,4 @@ objective:
   max_dtau: 1.0             # N m: mean |tau_k - tau_k-1| per step allowed (larger joint)
   chatter_penalty: 1.0      # rad^2 per N m above it
 heldout: {samples: 1000, seed: 2026, duration: 20.0, compare_base: true}   # seed 2026, 20 s: the runs of docs/robustness.md
-sampler: {n_startup_trials: 6}
+sampler: {n_startup_trials: 6, start_from_base: true}   # trial 0 of every law: the study gains
