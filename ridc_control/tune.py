@@ -475,7 +475,10 @@ class Executor:
 # --- the studies ----------------------------------------------------------------------------------
 
 def _optuna():
-    import optuna
+    try:
+        import optuna
+    except ImportError as exc:  # a colcon install without the pip-only dependency
+        raise TuneSpecError(f"ridc-tune needs Optuna ({exc}): pip install optuna==5.0.0 (see requirements.txt)") from None
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     return optuna
