@@ -16,6 +16,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/sweeps", glob("config/sweeps/*.yaml")),
         ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
+        ("share/" + package_name + "/config/tuning", glob("config/tuning/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         ("share/" + package_name + "/examples", glob("examples/*.py")),
     ],
@@ -40,6 +41,7 @@ setup(
             "ridc-bench = ridc_control.tools.bench:main",
             "ridc-bag = ridc_control.tools.bag_cli:main",
             "ridc-sweep = ridc_control.tools.sweep:main",
+            "ridc-tune = ridc_control.tools.tune:main",
         ],
     },
 )
