@@ -36,7 +36,7 @@ demo: $(STAMP)
 	$(VENV)/bin/ridc-sim --compare --scenario paper
 
 test: $(STAMP)
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q --durations=15 test
 
 bench: $(STAMP)
 	$(VENV)/bin/ridc-bench

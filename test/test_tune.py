@@ -5,7 +5,6 @@ parameter file that ridc-sim and controller_node load with the tuned values."""
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 

@@ -31,7 +31,7 @@ from ..sweep import SweepSpecError
 from ..sweep_report import format_summary, plot_sweep, summarise, write_table
 from ..tune import (Executor, TuneSpecError, best_draws, best_scenario, heldout_configs, importances,
                     load_tune_spec, plot_convergence, run_heldout, run_tuning, trials_table, write_scenario)
-from .sweep import _git_commit, _package_version
+from ..provenance import git_commit, package_version
 
 __all__ = ["main", "build_parser", "heldout_tables"]
 
@@ -146,7 +146,7 @@ def main(argv=None):
                                              f"the {base_name} scenario with the tuned controller values.")
                 entry["scenario_file"] = str(path)
             laws_doc[law] = entry
-        doc = {"spec": spec.raw, "package_version": _package_version(), "git_commit": _git_commit(),
+        doc = {"spec": spec.raw, "package_version": package_version(), "git_commit": git_commit(),
                "cpus": os.cpu_count(), "budget": {"trials_per_law": spec.trials, "samples_per_trial": spec.samples,
                                                   "duration_s": spec.duration}, **info, "laws": laws_doc}
         report = [f"# ridc-tune {Path(args.spec).name}", "",
