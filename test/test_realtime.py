@@ -11,31 +11,11 @@ import time
 
 import pytest
 
-from nodes_helpers import LIB, ProcessSet, RosClient, fresh_ros_env
+from nodes_helpers import LIB
 from ridc_control.nodes.realtime import RtSettings, configure, restore, thread_policy
 
 
-@pytest.fixture
-def node_env(monkeypatch):
-    env = fresh_ros_env()
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
-        monkeypatch.setenv(key, env[key])
-    return env
-
-
-@pytest.fixture
-def procs(node_env, tmp_path):
-    ps = ProcessSet(node_env, tmp_path)
-    yield ps
-    left = ps.close()
-    assert not left, f"processes left on domain {ps.domain} after the test (killed now): {left}"
-
-
-@pytest.fixture
-def ros(node_env):
-    client = RosClient(node_env)
-    yield client
-    client.close()
+# node_env, procs, ros: conftest.py
 
 
 def _fifo_permitted() -> bool:

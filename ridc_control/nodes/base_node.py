@@ -215,16 +215,7 @@ class HotLoop:
             # looking at its stop flag and its deadline.
             for sub in self.subs:
                 if sub.handle.pointer in ready:
-                    for _ in range(self.max_batch):
-                        if _STOP["requested"]:
-                            break
-                        with sub.handle:
-                            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                        if taken is None:
-                            break
-                        self.info = taken[1]
-                        sub.callback(taken[0])
-                        handled += 1
+                    handled += self.take_all(sub)
         if not serve_slow:
             return handled
         now = self._monotonic()
@@ -234,7 +225,8 @@ class HotLoop:
         return handled
 
     def take_all(self, sub) -> int:
-        """Handle the messages waiting on ``sub`` (one that is not waited on) without waiting."""
+        """Handle up to ``max_batch`` messages waiting on ``sub`` without waiting (none once a
+        stop is requested); returns how many."""
         handled = 0
         for _ in range(self.max_batch):
             if _STOP["requested"]:
