@@ -164,8 +164,32 @@ def _distribution(key, entry, base):
     return Distribution(key, dist, args, relative, per_joint, list(map(float, base)) if is_list else float(base))
 
 
-def parse_spec(raw, samples=None, seed=None) -> SweepSpec:
-    """Validate a spec mapping (and the ``--samples``/``--seed`` overrides); nothing runs here."""
+def base_scenario(raw: dict, spec_path=None, error=SweepSpecError):
+    """``(name, parameters)`` of a spec's base scenario (``raw["scenario"]``, default study),
+    loaded; a file named relative to the spec file ``spec_path`` is found there too, and
+    ``raw["scenario"]`` then names it. Bad scenarios raise ``error``."""
+    scenario = str(raw.get("scenario", "study"))
+    if spec_path is not None and scenario not in ("study", "paper"):
+        p = Path(scenario)
+        if not p.is_absolute() and not p.exists() and (Path(spec_path).parent / p).exists():
+            scenario = str(Path(spec_path).parent / p)
+    raw["scenario"] = scenario
+    try:
+        return scenario, load_scenario(scenario)
+    except ScenarioError as exc:
+        raise error(f"scenario: {exc}") from None
+
+
+def check_laws(laws, error=SweepSpecError) -> list:
+    """A spec's ``laws``: a non-empty list of distinct law names, or ``error``."""
+    if not isinstance(laws, list) or not laws or any(law not in LAWS for law in laws) or len(set(laws)) != len(laws):
+        raise error(f"laws must be a non-empty list of distinct laws from {LAWS}, got {laws!r}")
+    return list(laws)
+
+
+def parse_spec(raw, samples=None, seed=None, spec_path=None) -> SweepSpec:
+    """Validate a spec mapping (and the ``--samples``/``--seed`` overrides); nothing runs here.
+    ``spec_path``: the spec's file, against which a relative scenario file name is also tried."""
     if not isinstance(raw, dict):
         raise SweepSpecError("a sweep spec is a YAML mapping with keys " + ", ".join(SPEC_KEYS))
     raw = copy.deepcopy(raw)
@@ -179,14 +203,8 @@ def parse_spec(raw, samples=None, seed=None) -> SweepSpec:
     for k in ("laws", "samples", "seed", "parameters"):
         if k not in raw:
             raise SweepSpecError(f"the spec lacks {k!r}")
-    scenario = str(raw.get("scenario", "study"))
-    try:
-        base = load_scenario(scenario)
-    except ScenarioError as exc:
-        raise SweepSpecError(f"scenario: {exc}") from None
-    laws = raw["laws"]
-    if not isinstance(laws, list) or not laws or any(law not in LAWS for law in laws) or len(set(laws)) != len(laws):
-        raise SweepSpecError(f"laws must be a non-empty list of distinct laws from {LAWS}, got {laws!r}")
+    scenario, base = base_scenario(raw, spec_path)
+    laws = check_laws(raw["laws"])
     n = _number("samples", raw["samples"], positive=True, integer=True)
     sd = _number("seed", raw["seed"], integer=True)
     if sd < 0:
@@ -228,12 +246,7 @@ def load_spec(path, samples=None, seed=None) -> SweepSpec:
         raw = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise SweepSpecError(f"cannot read sweep spec {path}: {exc}") from None
-    spec = parse_spec(raw, samples, seed)
-    if spec.scenario not in ("study", "paper"):  # a file named relative to the spec
-        p = Path(spec.scenario)
-        if not p.is_absolute() and not p.exists() and (path.parent / p).exists():
-            spec.raw["scenario"] = str(path.parent / p)
-            spec = parse_spec(spec.raw)
+    spec = parse_spec(raw, samples, seed, spec_path=path)
     scenario_path(spec.scenario)
     return spec
 

@@ -59,8 +59,9 @@ import yaml
 
 from .batch import sample_setup
 from .laws import LAWS
-from .scenario import ScenarioError, load_scenario, scenario_path
-from .sweep import SweepSpec, SweepSpecError, apply_values, draw_samples, parse_spec, run_chunk
+from .scenario import scenario_path
+from .sweep import (SweepSpec, SweepSpecError, apply_values, base_scenario, check_laws, draw_samples, parse_spec,
+                    run_chunk)
 
 __all__ = ["TuneSpecError", "TuneSpec", "SearchParam", "load_tune_spec", "parse_tune_spec", "TUNABLE",
            "candidate_params", "infeasibility", "arm_objective", "trial_objective", "Executor", "run_tuning",
@@ -265,19 +266,8 @@ def parse_tune_spec(raw, trials=None, samples=None, seed=None, spec_path=None) -
     for k in ("laws", "trials", "samples", "seed", "uncertainty", "search_space"):
         if k not in raw:
             raise TuneSpecError(f"the spec lacks {k!r}")
-    scenario = str(raw.get("scenario", "study"))
-    if spec_path is not None and scenario not in ("study", "paper"):
-        p = Path(scenario)
-        if not p.is_absolute() and not p.exists() and (spec_path.parent / p).exists():
-            scenario = str(spec_path.parent / p)
-    raw["scenario"] = scenario
-    try:
-        base = load_scenario(scenario)
-    except ScenarioError as exc:
-        raise TuneSpecError(f"scenario: {exc}") from None
-    laws = raw["laws"]
-    if not isinstance(laws, list) or not laws or any(law not in LAWS for law in laws) or len(set(laws)) != len(laws):
-        raise TuneSpecError(f"laws must be a non-empty list of distinct laws from {LAWS}, got {laws!r}")
+    scenario, base = base_scenario(raw, spec_path, TuneSpecError)
+    laws = check_laws(raw["laws"], TuneSpecError)
     n_trials = _num("trials", raw["trials"], positive=True, integer=True)
     n_samples = _num("samples", raw["samples"], positive=True, integer=True)
     sd = _num("seed", raw["seed"], integer=True, minimum=0)
@@ -408,6 +398,19 @@ def trial_objective(rows, obj) -> tuple[float, dict]:
 
 # --- where the batches run ------------------------------------------------------------------------
 
+def _collect(futures, finished, tasks, out, done):
+    """Results of ``futures`` ({future: task index}) into ``out`` in task order as ``finished``
+    yields them (a Dask or concurrent.futures ``as_completed``); a failed task's exception is
+    its result (it fails its trial only). ``done(n)`` is told each chunk's sample count."""
+    for f in finished:
+        i = futures[f]
+        exc = f.exception()
+        out[i] = exc if exc is not None else f.result()
+        if done:
+            done(len(tasks[i][2]))
+    return out
+
+
 class Executor:
     """Runs ``run_chunk`` calls in local processes (default: one per core), in this process
     (``workers=1``), or on a Dask scheduler (``tcp://HOST:PORT`` or a ``distributed.Client``)."""
@@ -439,13 +442,7 @@ class Executor:
         if self.client is not None:
             from distributed import as_completed
             futs = {self.client.submit(run_chunk, *a, pure=False): i for i, a in enumerate(tasks)}
-            for f in as_completed(list(futs)):
-                i = futs[f]
-                exc = f.exception()
-                out[i] = exc if exc is not None else f.result()
-                if done:
-                    done(len(tasks[i][2]))
-            return out
+            return _collect(futs, as_completed(list(futs)), tasks, out, done)
         if self.pool is None:
             for i, a in enumerate(tasks):
                 try:
@@ -457,13 +454,7 @@ class Executor:
             return out
         from concurrent.futures import as_completed
         futs = {self.pool.submit(run_chunk, *a): i for i, a in enumerate(tasks)}
-        for f in as_completed(futs):
-            i = futs[f]
-            exc = f.exception()
-            out[i] = exc if exc is not None else f.result()
-            if done:
-                done(len(tasks[i][2]))
-        return out
+        return _collect(futs, as_completed(futs), tasks, out, done)
 
     def close(self):
         if self.pool is not None:

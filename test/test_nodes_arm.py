@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("rclpy")
 pytest.importorskip("pinocchio")
 
-from nodes_helpers import ProcessSet, RosClient, fresh_ros_env, kill_pids, node_processes  # noqa: E402
+from nodes_helpers import ProcessSet, RosClient, kill_pids, node_processes  # noqa: E402
 
 from ridc_control.scenario import config_dir  # noqa: E402
 from ridc_sim.urdf_arm import urdf_path  # noqa: E402
@@ -17,12 +17,7 @@ UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist
               "wrist_3_joint"]
 
 
-@pytest.fixture
-def node_env(monkeypatch):
-    env = fresh_ros_env()
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "AMENT_PREFIX_PATH"):
-        monkeypatch.setenv(key, env[key])
-    return env
+# node_env: conftest.py
 
 
 def test_six_joint_lockstep_run_equals_offline(node_env, tmp_path):

@@ -149,6 +149,7 @@ class PlantNode(SuiteNode):
         self._rt_phase = None
         self._exit_at = None
         self._connected_since = None
+        self._ready_clients = {}   # ~/ready service name -> client, pending question, last answer
         self._msg = JointState()
         self._msg.name = self.joint_names
         self._clock_msg = Clock()
@@ -307,10 +308,9 @@ class PlantNode(SuiteNode):
     def _ask_ready(self, service):
         """The latest answer of ``service`` (std_srvs/Trigger), None until one came; asks again
         whenever no question is pending (the answer is read on a later call)."""
-        clients = self.__dict__.setdefault("_ready_clients", {})
-        entry = clients.get(service)
+        entry = self._ready_clients.get(service)
         if entry is None:
-            entry = clients[service] = {"client": self.create_client(Trigger, service), "future": None,
+            entry = self._ready_clients[service] = {"client": self.create_client(Trigger, service), "future": None,
                                         "answer": None}
         future = entry["future"]
         if future is not None and future.done():
