@@ -18,7 +18,7 @@ Who reads it: the nodes declare exactly these (``nodes/base_node.descriptor`` bu
 descriptor); ``scenario.load_scenario`` starts each node's parameters from these defaults and
 checks every name; ``scenario.validate_node_params`` (``ridc-sim``, ``ridc-experiment``) checks
 values as the nodes do, without rclpy; sweeps and tuning read the roles; ``docs/parameters.md``
-is generated from it (``python -m ridc_control.params --markdown``).
+is generated from it (:mod:`ridc_control.params_doc`).
 
 **The defaults are the study scenario.** A node started bare runs the study, and a scenario
 file says where it differs (``paper.yaml``, ``ur5.yaml``; ``load_scenario`` overlays it on
@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import copy
 import math
-import textwrap
 
 from ridc_sim.hardware import MAX_SEED, VELOCITY_SOURCES
 from ridc_sim.plant import INTEGRATORS
@@ -45,7 +44,7 @@ from .trajectories import TRAJECTORIES
 
 __all__ = ["NODES", "SCENARIO_NODES", "SCHEMA", "RT_PRIORITY", "specs", "spec", "defaults",
            "default", "known_parameters", "launcher_set", "coerce_declared", "sweep_role",
-           "tunable", "markdown"]
+           "tunable"]
 
 NODES = ("plant", "controller", "trajectory", "recorder", "foxglove_bridge")
 SCENARIO_NODES = ("plant", "controller", "trajectory")   # the nodes a scenario file configures
@@ -227,6 +226,15 @@ def _plant_run():
           low=0.0, high=60.0),
         p("wait_report_period", 3.0, "seconds between the messages that say what a waiting plant "
           "waits for", "s", low=0.1, high=1e4),
+        p("collectors", "", "lockstep: comma-separated names of the nodes that collect the run "
+          "(a recorder, a launcher) and acknowledge on plant/collected the last joint state "
+          "taken: the plant runs at most collect_window steps ahead of the slowest, so that "
+          "none loses samples however starved of CPU; empty = none", launcher=""),
+        p("collect_window", 500, "lockstep: steps the plant may run ahead of its slowest "
+          "collector (below the writers' history of 1000 samples, which holds the steps not "
+          "yet taken)", low=1, high=900),
+        p("collect_timeout", 60.0, "lockstep: seconds a plant held by a collector waits for it "
+          "before failing", "s", low=1e-3, high=1e4),
         p("republish_period", 0.5, "lockstep: republish the current state after this many "
           "seconds without a command (readers drop duplicates by stamp)", "s", low=1e-3, high=1e4),
         p("pause_at", [-1.0], "lockstep: simulated times [s] at which the run pauses before "
@@ -512,89 +520,3 @@ def sweep_role(key):
 def tunable() -> dict:
     """``{node.name: SearchRange}`` of the design gains a tuner may move, in schema order."""
     return {s.key: s.tune for node in NODES for s in SCHEMA[node].values() if s.tune is not None}
-
-
-# --- docs/parameters.md -----------------------------------------------------------------------
-
-_EXECUTABLES = {"plant": "plant_node", "controller": "controller_node",
-                "trajectory": "trajectory_node", "recorder": "recorder_node",
-                "foxglove_bridge": "foxglove_bridge_node"}
-
-
-def _cell(value) -> str:
-    text = "`" + (repr(value) if isinstance(value, str) else str(value)) + "`"
-    return text.replace("|", "\\|")
-
-
-def _bounds(s: ParamSpec) -> str:
-    if s.choices:
-        return " ".join(f"`{c}`" for c in s.choices)
-    if s.low is None:
-        return ""
-    return f"[{s.low:g}, {s.high:g}]"
-
-
-def _length(s: ParamSpec) -> str:
-    if s.per_joint:
-        return "n" if s.per_joint == 1 else f"{s.per_joint}n"
-    if isinstance(s.default, list):
-        return str(len(s.default)) if s.fixed_length else "any"
-    return ""
-
-
-def _roles(s: ParamSpec) -> str:
-    roles = [] if s.sweep == "no" else [f"sweep: {s.sweep}"]
-    if s.tune is not None:
-        roles.append(f"tune: {s.tune.low:g}..{s.tune.high:g}" + (" log" if s.tune.log else ""))
-    if s.launcher is not None:
-        roles.append(f"launcher ({s.launcher})" if s.launcher else "launcher")
-    if s.read_only:
-        roles.append("read-only")
-    return "; ".join(roles)
-
-
-def markdown() -> str:
-    """``docs/parameters.md``: every node's parameters as tables, from the schema."""
-    intro = ("Generated from `ridc_control/params.py` by `python -m ridc_control.params "
-             "--markdown > docs/parameters.md`; a test checks that this file is current. Edit "
-             "the schema, not this file.",
-             "Defaults are the study scenario (`config/study.yaml` repeats them, with the reason "
-             "for each); `config/paper.yaml` and `config/ur5.yaml` say where they differ. "
-             "Length: `n` one entry per joint, `2n` two per joint (all per-joint lists of a node "
-             "agree on n), a number: exactly that many, `any`: any number. Roles: `sweep: vary` "
-             "a sweep may draw it per sample, `sweep: batch` one value for a whole batch "
-             "(neither: a sweep refuses it); `tune` a design gain `ridc-tune` may move, with the "
-             "range it searches when a spec gives none; `launcher` set by `ridc-experiment` "
-             "itself (with the option that sets it); `read-only` fixed at start-up. An `int` "
-             "is an integer; every other number is a double, and an integer given for it is "
-             "taken as that double.")
-    lines = ["# Parameters", ""]
-    for paragraph in intro:
-        lines += [textwrap.fill(paragraph, width=100, break_on_hyphens=False), ""]
-    for node in NODES:
-        lines += [f"## {_EXECUTABLES[node]} (`/{node}`)", "",
-                  "| name | type | default | unit | range / choices | length | roles "
-                  "| description |", "|---|---|---|---|---|---|---|---|"]
-        for s in SCHEMA[node].values():
-            cells = [f"`{s.name}`", s.kind, _cell(s.default), s.unit, _bounds(s), _length(s),
-                     _roles(s), s.description.replace("|", "\\|")]
-            lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-    return "\n".join(lines)
-
-
-def main(argv=None) -> int:
-    import argparse
-    ap = argparse.ArgumentParser(prog="python -m ridc_control.params",
-                                 description="The node suite's parameter schema.")
-    ap.add_argument("--markdown", action="store_true", help="print docs/parameters.md")
-    args = ap.parse_args(argv)
-    if not args.markdown:
-        ap.print_help()
-        return 0
-    print(markdown())
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

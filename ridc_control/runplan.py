@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import random
 import re
 import shutil
 import signal
@@ -33,14 +32,20 @@ from .processes import LAUNCHER_ENV
 from .provenance import git_commit, package_version
 from .scenario import (NODES, ScenarioError, arm_joint_names, build_nominal_model, build_plant,
                        build_trajectory, closest, load_scenario, validate_node_params)
+from .suite_env import (domains_in_use, free_domain_id, node_env, ros_environment,
+                        sim_time_args)
 from .topics import suite_topics
 
 __all__ = ["ExperimentConfig", "ExperimentError", "ExperimentInterrupted", "ScheduledSet",
-           "RunPlan", "plan_run", "prepare_run", "parse_schedule", "check_outputs",
+           "RunPlan", "plan_run", "LAUNCHER_NODE", "LAUNCH_MONITOR_NODE", "prepare_run",
+           "parse_schedule", "check_outputs",
            "suite_parameters", "recorder_parameters", "write_params_file", "normalize_namespace",
            "suite_clock", "domains_in_use", "free_domain_id", "ros_environment", "node_env",
            "watch_command", "sim_time_args", "plan_outputs",
            "resolve_executable", "SUITE", "check_domain_id", "DOMAIN_IDS"]
+
+# the launcher's own node: ridc-experiment's, and the monitor of ``ros2 launch``
+LAUNCHER_NODE, LAUNCH_MONITOR_NODE = "ridc_experiment", "ridc_launch"
 
 # (node, executable) of the suite, in start order (the recorder, when recording, first)
 SUITE = (("plant", "plant_node"), ("trajectory", "trajectory_node"),
@@ -217,6 +222,8 @@ def _start_values(cfg: ExperimentConfig, known, duration):
         if s.time == 0:   # "from the start": part of the start values
             params[s.node][s.param] = s.value
     if cfg.mode == "lockstep":
+        # who collects the run, and paces the lockstep plant (ridc_control.collectors)
+        params["plant"]["collectors"] = "recorder" if cfg.record else LAUNCHER_NODE
         later = {float(s.time) for s in cfg.sets if s.time > 0}
         params["plant"]["pause_at"] = sorted(later) or [-1.0]
     return params, dt
@@ -338,6 +345,8 @@ def suite_parameters(cfg: ExperimentConfig, launched: bool = False):
         # the controller's reader of joint_states, and the recorder's or (without a bag) that of
         # the launch's monitor, which then collects the samples (tools/launch_monitor.py)
         params["plant"].update(autostart=True, exit_when_done=True, expect_subscribers=2)
+        if cfg.mode == "lockstep" and not cfg.record:
+            params["plant"]["collectors"] = LAUNCH_MONITOR_NODE
     return params, dt, trajectory
 
 
@@ -389,7 +398,7 @@ def write_params_file(params: dict, path, namespace: str = "") -> Path:
     return path
 
 
-# -- namespaces, domains, environment, commands ------------------------------------------------
+# -- namespaces and commands (the processes' environment: suite_env) ---------------------------
 
 def normalize_namespace(namespace: str) -> str:
     """``arm1`` or ``/arm1/`` -> ``/arm1``; "" or "/" -> "" (the root namespace)."""
@@ -410,52 +419,10 @@ def suite_clock(namespace: str) -> str:
     return f"{ns}/clock" if ns else "/clock"
 
 
-def domains_in_use() -> set:
-    """ROS_DOMAIN_IDs in the environment of any readable process of this machine."""
-    used = set()
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/environ", "rb") as f:
-                    env = f.read()
-            except OSError:
-                continue
-            for item in env.split(b"\0"):
-                if item.startswith(b"ROS_DOMAIN_ID="):
-                    try:
-                        used.add(int(item[14:]))
-                    except ValueError:
-                        pass
-    return used
 
 
-def free_domain_id() -> int:
-    """A random ROS_DOMAIN_ID in 1..100 that no process here uses now (concurrent suites and tests
-    on one machine must not see each other); random among all when every one is taken."""
-    rng = random.SystemRandom()
-    free = sorted(set(range(1, 101)) - domains_in_use())
-    return rng.choice(free) if free else rng.randint(1, 100)
 
 
-def ros_environment(domain_id=None) -> dict:
-    """os.environ plus a private domain, localhost-only discovery and this package's prefix."""
-    env = dict(os.environ)
-    if domain_id is None:
-        domain_id = free_domain_id()
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    if sys.prefix not in prefixes and (Path(sys.prefix) / "lib" / "ridc_control").is_dir():
-        prefixes.append(sys.prefix)
-    env["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes)
-    env["PYTHONUNBUFFERED"] = "1"
-    # the nodes' output goes to log files: no ANSI colour codes there, even where the user's
-    # shell asks rcutils for colours (RCUTILS_COLORIZED_OUTPUT=1, meant for a terminal)
-    env["RCUTILS_COLORIZED_OUTPUT"] = "0"
-    # Fast DDS publishes from the caller's thread, which makes lockstep faster than the
-    # asynchronous default (ridc-bench lockstep measures both).
-    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "SYNCHRONOUS")
-    return env
 
 
 def watch_command(env, namespace="") -> str:
@@ -466,21 +433,8 @@ def watch_command(env, namespace="") -> str:
             f"ros2 topic echo {topic}")
 
 
-def node_env(env, node, mode) -> dict:
-    """The environment of one node. Realtime: asynchronous publishing (unless the user set
-    RMW_FASTRTPS_PUBLICATION_MODE): under SCHED_FIFO a synchronous publish now and then blocks
-    a loop for more than a period (Fast DDS's periodic writer work), which asynchronous
-    publishing avoids (ridc-bench realtime). Lockstep keeps synchronous publishing, which is
-    faster there (ros_environment)."""
-    if mode != "realtime" or "RMW_FASTRTPS_PUBLICATION_MODE" in os.environ:
-        return env
-    return dict(env, RMW_FASTRTPS_PUBLICATION_MODE="ASYNCHRONOUS")
 
 
-def sim_time_args(node, mode) -> list:
-    """The ROS arguments that put ``node`` on the plant's simulated clock: every node but the
-    plant in lockstep (the plant publishes /clock)."""
-    return ["-p", "use_sim_time:=true"] if mode == "lockstep" and node != "plant" else []
 
 
 def resolve_executable(name, env=None) -> list:
@@ -535,6 +489,11 @@ class RunPlan:
     def collect(self) -> bool:
         """True when the launcher collects the samples (no recorder)."""
         return not self.cfg.record
+
+    @property
+    def collector(self) -> str | None:
+        """The node that collects a lockstep run and paces its plant (None in realtime)."""
+        return self.params["plant"]["collectors"] or None
 
     def suite(self) -> tuple:
         """(node, executable) of every process to start, in start order."""

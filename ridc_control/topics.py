@@ -7,7 +7,10 @@ The names are ros2_control's, as seen from a node in the suite's namespace: rela
 ``/diagnostics`` (where ROS's diagnostic tools look) are global. The controller publishes
 ``~/internals`` and the plant ``~/status``, which are ``controller/internals`` and
 ``plant/status`` as long as the nodes keep their names; a plant whose sensor is not ideal also
-publishes ``~/true_state`` (``plant/true_state``).
+publishes ``~/true_state`` (``plant/true_state``). In lockstep, the nodes that collect a run (the
+recorder, a launcher) acknowledge on ``plant/collected`` the last joint state they have taken
+(``TimeReference``: ``source`` the collector's name, ``time_ref`` the state's stamp), and the
+plant runs no further ahead of them than its ``collect_window``.
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ TOPICS = {
     "internals": "controller/internals",
     "plant_status": "plant/status",
     "true_state": "plant/true_state",
+    "collected": "plant/collected",
     "clock": "/clock",
     "robot_description": "robot_description",
     "diagnostics": "/diagnostics",
@@ -33,6 +37,7 @@ MSG_TYPES = {
     "internals": "std_msgs/msg/Float64MultiArray",
     "plant_status": "std_msgs/msg/Float64MultiArray",
     "true_state": "sensor_msgs/msg/JointState",
+    "collected": "sensor_msgs/msg/TimeReference",
     "clock": "rosgraph_msgs/msg/Clock",
     "robot_description": "std_msgs/msg/String",
     "diagnostics": "diagnostic_msgs/msg/DiagnosticArray",

@@ -42,6 +42,7 @@ class FakeNode:
         self.true_states = SampleLog()   # an ideal sensor: no /plant/true_state
         self.internals_fields = None
         self.spun = threading.Event()
+        self.waited = None   # (collector, stamp [ns]) the summary waited for
 
     def spin(self, seconds):
         step = (self.status or {}).get("step", 0) + 10
@@ -55,6 +56,10 @@ class FakeNode:
         self.status = {"stamp": step * 1e-3, "step": float(step), "dropped_commands": 0.0,
                        "done": done, "paused": 0.0}
         self.spun.set()
+
+    def wait_collected(self, collector, stamp_ns, timeout):
+        self.waited = (collector, stamp_ns)
+        return len(self.states) > 0 and self.states.stamps[-1] >= stamp_ns
 
     def drain(self):
         pass
@@ -80,6 +85,8 @@ def test_the_plants_exit_after_the_run_ends_it_with_the_table(tmp_path):
     assert monitor.process_exited("plant", "plant_node", 0, shutting_down=False) == COMPLETE
     text = log.text()
     assert "the run is complete (plant_node exited)" in text
+    # without a bag the monitor collects: it took the run's last joint state before the table
+    assert node.waited == ("ridc_launch", STEPS * 1_000_000)
     assert "law ffc  scenario study  mode lockstep" in text
     assert [t for _, t in log.lines if t.strip().startswith("E_p ")] == [
         "  E_p" + " " * 8 + "             0             0"]

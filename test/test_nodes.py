@@ -7,6 +7,7 @@ and by a /proc scan of the test's domain), whether the test passes or fails.
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -577,6 +578,88 @@ def test_lockstep_plant_fails_naming_the_step_when_the_controller_dies(procs, ro
     assert status()["step"] == step, (
         f"last /plant/status step {status()['step']} != the step named {step}")
     assert traj.popen.poll() is None, "the trajectory node died with the controller"
+
+
+def _last_state_step(ros):
+    """The step of the latest /joint_states sample received (lockstep stamps are k ms)."""
+    msgs = ros.logs.get("/joint_states") or []
+    return max((round((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) / 1e6) for m in msgs),
+               default=-1)
+
+
+def test_lockstep_plant_holds_for_its_collector_and_fails_naming_it(procs, ros, tmp_path):
+    """ridc_control.collectors through the node: the plant publishes no step more than
+    collect_window steps after its collector's last acknowledgement (another node's counts for
+    nothing), goes on when one comes, and ends naming the collector after collect_timeout."""
+    from builtin_interfaces.msg import Time
+    from sensor_msgs.msg import TimeReference
+    suite = LockstepSuite(procs, ros, tmp_path, law="idc", pauses=(), collectors="ghost",
+                          collect_window=50, collect_timeout=8.0)
+    plant, status = suite.nodes["plant"], suite.status
+    ack = ros.publisher("/plant/collected", TimeReference)
+    assert ros.spin_until(lambda: ack.get_subscription_count() >= 1, 30.0, suite.nodes.values())
+
+    def held_at(step):
+        assert ros.spin_until(lambda: status().get("step") == step, 30.0, [plant]), (
+            f"the plant did not reach step {step} (status {status()}):\n" + suite.logs())
+        ros.spin_for(1.0)
+        assert status()["step"] == step and _last_state_step(ros) == step - 1, (
+            f"held at step {step}? status {status()}, last state {_last_state_step(ros)}")
+
+    suite.start()
+    held_at(50)   # nothing acknowledged: steps 0..49 published
+    ack.publish(TimeReference(source="someone_else", time_ref=Time(sec=5)))
+    ros.spin_for(0.5)
+    assert status()["step"] == 50, "another node's acknowledgement moved the plant"
+    ack.publish(TimeReference(source="ghost", time_ref=Time(nanosec=100_000_000)))
+    held_at(151)   # ghost has step 100: steps up to 150 published
+    code = None
+    end = time.monotonic() + 40.0
+    while code is None and time.monotonic() < end:
+        ros.spin_for(0.1)
+        code = plant.popen.poll()
+    assert code == 1, f"plant exit status {code}, want 1 after collect_timeout:\n{plant.text()}"
+    assert re.search(r"step 151 \(t = 0\.151 s\) held for 8 s by the collectors \(ghost at "
+                     r"step 100; window 50 steps\)", plant.text()), plant.text()
+
+
+@pytest.mark.parametrize("stalled", ["launcher", "recorder"])
+def test_a_stalled_collector_loses_no_lockstep_sample(procs, tmp_path, stalled):
+    """The run's collector (the launcher without a bag, else the recorder) stopped (SIGSTOP) for
+    3 s mid-run, as a CPU-starved process is: the plant holds within its window instead of
+    running on and overflowing its writers' history, and the run ends with every sample."""
+    from std_msgs.msg import Float64MultiArray
+    out = tmp_path / "summary.json"
+    cmd = [str(BIN / "ridc-experiment"), "--law", "ffc", "--duration", "10", "--json", str(out),
+           "--domain-id", str(procs.domain), "--log-dir", str(tmp_path / "logs")]
+    cmd += ["--no-record"] if stalled == "launcher" else ["--bag", str(tmp_path / "bag")]
+    launcher = procs.start("launcher", cmd, separate_stderr=True)
+    watch = RosClient(procs.env, name="ridc_test_watch")
+    try:
+        watch.subscribe("/plant/status", Float64MultiArray)
+        assert watch.spin_until(lambda: any(r.get("step", 0) >= 1000
+                                            for r in watch.records("/plant/status")),
+                                90.0, [launcher]), "the run did not reach step 1000"
+        pids = ([launcher.pid] if stalled == "launcher"
+                else descendants_of(launcher.pid, "recorder_node"))
+        assert len(pids) == 1, pids
+        before = watch.records("/plant/status")[-1]["step"]
+        os.kill(pids[0], signal.SIGSTOP)
+        try:
+            watch.spin_for(3.0)
+            after = watch.records("/plant/status")[-1]["step"]
+        finally:
+            os.kill(pids[0], signal.SIGCONT)
+    finally:
+        watch.close()
+    # the collector had taken at most the step of the stop, which the status (every 0.1 s) may
+    # show up to a few hundred steps late: the window (500) and that lag bound the steps after
+    assert after - before <= 500 + 400 and after < 10000, (
+        f"the plant ran on while its collector was stopped: step {before} then {after}")
+    assert launcher.wait(120) == 0, launcher.stderr()
+    summary = json.loads(out.read_text())
+    assert summary["samples"] == 10001 and summary["complete"], (
+        f"{summary['samples']} of 10001 samples after the {stalled} was stopped for 3 s")
 
 
 def test_realtime_plant_without_commands_applies_zero_torque(procs, ros, tmp_path):

@@ -13,6 +13,7 @@ import yaml
 
 from conftest import ROOT
 from ridc_control import params as schema
+from ridc_control import params_doc
 from ridc_control import scenario as sc
 from ridc_control.sweep import SweepSpecError, parse_spec
 
@@ -134,8 +135,8 @@ def test_shipped_scenarios_validate_against_the_schema(name):
 
 def test_docs_parameters_md_is_current():
     text = (ROOT / "docs" / "parameters.md").read_text(encoding="utf-8")
-    assert text == schema.markdown() + "\n", \
-        "regenerate: python -m ridc_control.params --markdown > docs/parameters.md"
+    assert text == params_doc.markdown() + "\n", \
+        "regenerate: python -m ridc_control.params_doc > docs/parameters.md"
 
 
 def test_each_unit_is_the_one_the_description_states():

@@ -148,6 +148,23 @@ def test_the_readers_each_publisher_waits_for(tmp_path, record, mode):
     assert [node for node, _ in plan.suite()][0] == ("recorder" if record else "plant")
 
 
+@pytest.mark.parametrize("record, mode, launched, collector", [
+    (False, "lockstep", False, "ridc_experiment"), (True, "lockstep", False, "recorder"),
+    (False, "lockstep", True, "ridc_launch"), (True, "lockstep", True, "recorder"),
+    (False, "realtime", False, None), (True, "realtime", True, None)])
+def test_a_lockstep_plant_is_paced_by_the_node_that_collects_the_run(tmp_path, record, mode,
+                                                                     launched, collector):
+    """ridc_control.collectors: the plant waits for the recorder, or for the launcher's (or the
+    launch monitor's) own node when it collects the samples; in realtime for nobody."""
+    cfg = ExperimentConfig(record=record, bag=str(tmp_path / "bag"), mode=mode,
+                           log_dir=str(tmp_path / "logs"))
+    plan = plan_launch(cfg, 0) if launched else plan_run(cfg)
+    assert plan.collector == collector
+    assert (plan.params["plant"]["collectors"] or None) == collector
+    with pytest.raises(ExperimentError, match="the launcher sets collectors"):
+        prepare_run(ExperimentConfig(overrides={"plant": {"collectors": "someone"}}))
+
+
 def test_the_launch_plan_keeps_its_parameter_file_in_the_launch_log_and_one_time_origin(
         tmp_path, monkeypatch):
     """launch/suite.launch.py's plan: ridc-experiment's start values, the plant on its own, the

@@ -37,7 +37,7 @@ import sys
 import time
 
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
@@ -46,7 +46,8 @@ from ..params import default as schema_default
 from ..params import specs
 from ..scenario import arm_joint_names, build_plant, initial_state
 from ..simulation import warm_up
-from .base_node import LATCHED, RELIABLE_1K, TOPICS, SuiteNode, ns_to_stamp, run_node
+from .base_node import (LATCHED, RELIABLE_1K, TOPICS, SuiteNode, ns_to_stamp, run_node,
+                        stamp_ns)
 from .diagnostics_pub import DiagnosticsPublisher
 from .serialized import Float64ArrayReader, PackedMessage
 from .loop_graph import LoopGraphReader
@@ -113,6 +114,10 @@ class PlantNode(SuiteNode):
         self._read_command = Float64ArrayReader()
         self.cmd_sub = self.create_subscription(Float64MultiArray, TOPICS["commands"],
                                                 self.on_command, RELIABLE_1K, raw=True)
+        # lockstep: the collectors' acknowledgements (ridc_control.collectors)
+        self.collected_sub = (self.create_subscription(TimeReference, TOPICS["collected"],
+                                                       self.on_collected, 100)
+                              if self.mode == "lockstep" else None)
         self.create_service(Trigger, "~/reset", self.on_reset)
         self.create_service(Trigger, "~/start", self.on_start)
         # the joint states are published from one preallocated buffer (.serialized)
@@ -244,9 +249,14 @@ class PlantNode(SuiteNode):
         if self.settings.exit_when_done:
             self._exit_at = time.monotonic() + self.settings.exit_linger
 
+    def on_collected(self, msg):
+        self.loop.on_collected(msg.source, stamp_ns(msg.time_ref))
+
     def exit_due(self) -> bool:
-        """True (once said) when ``exit_when_done`` ends the node now."""
-        if self._exit_at is not None and time.monotonic() >= self._exit_at:
+        """True (once said) when ``exit_when_done`` ends the node now: ``exit_linger`` after the
+        run completed, and once its collectors have taken all of it."""
+        if (self._exit_at is not None and time.monotonic() >= self._exit_at
+                and self.loop.collected()):
             self.get_logger().info("exit_when_done: the run is complete, exiting")
             return True
         return False

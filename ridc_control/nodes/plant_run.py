@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..collectors import parse_collectors
+
 __all__ = ["RunSettings", "PlantRun", "PlantMode"]
 
 
@@ -28,6 +30,9 @@ class RunSettings:
     start_settle: float
     wait_report_period: float
     republish_period: float
+    collectors: tuple        # node names the lockstep plant waits for (collectors.py)
+    collect_window: int      # steps
+    collect_timeout: float
     pause_at: tuple
     epoch: float
     #: steps of the run (duration / dt), None for a run until stopped (duration 0)
@@ -41,7 +46,10 @@ class RunSettings:
                    autostart=p["autostart"], expect_subscribers=p["expect_subscribers"],
                    exit_when_done=p["exit_when_done"], exit_linger=p["exit_linger"],
                    start_settle=p["start_settle"], wait_report_period=p["wait_report_period"],
-                   republish_period=p["republish_period"], pause_at=tuple(p["pause_at"]),
+                   republish_period=p["republish_period"],
+                   collectors=parse_collectors(p["collectors"]),
+                   collect_window=p["collect_window"], collect_timeout=p["collect_timeout"],
+                   pause_at=tuple(p["pause_at"]),
                    epoch=p["epoch"],
                    n_steps=int(round(duration * 1e9 / dt_ns)) if duration > 0 else None)
 
@@ -122,6 +130,10 @@ class PlantMode:
 
     def reset(self):
         """``~/reset``: the run went back to its initial state."""
+
+    def collected(self) -> bool:
+        """Whether every collector has taken the run up to its current step (lockstep)."""
+        return True
 
     def housekeeping(self, now: float):
         """Called ten times a second from the node's timer; ``now``: monotonic [s]."""

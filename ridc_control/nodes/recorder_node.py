@@ -55,6 +55,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
+from sensor_msgs.msg import TimeReference
 
 from ..bag import BagError, BagWriteError, BagWriter, MsgDefError, load_bag
 from ..bag.tf import TfRecorder
@@ -211,6 +212,10 @@ class Recorder(Node):
             for sub in list(self.subscriptions):
                 if sub.topic_name == self._clock_topic and sub.callback_group is not self._group:
                     self.destroy_subscription(sub)
+        # a lockstep plant's pace (ridc_control.collectors): the last joint state written
+        self._js_ns = self._acked_ns = None
+        self._pub_collected = self.create_publisher(TimeReference, TOPICS["collected"], 10)
+        self._ack_msg = TimeReference(source=self.get_name())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(self.poll_period, self.poll, clock=steady)
@@ -374,6 +379,7 @@ class Recorder(Node):
             if self.sim_time and self._sim_ns is not None and self._sim_ns != sim:
                 self.get_clock().set_ros_time_override(Time(nanoseconds=self._sim_ns,
                                                             clock_type=ClockType.ROS_TIME))
+        self._acknowledge()
         now = time.monotonic()
         if now - self._last_flush >= self.flush_period:
             self._last_flush = now
@@ -402,10 +408,24 @@ class Recorder(Node):
                     entry.gaps += seq - entry.last_seq - 1
                 entry.last_seq = seq
             write(entry.channel, data, log_time, src, seq or 0)
-            if entry.topic == self._js_topic and self._tf is not None:
-                self._tf_pending.append((data, log_time, src))
+            if entry.topic == self._js_topic:
+                if len(data) >= 12 and data[1] == 1:   # little-endian CDR
+                    sec, nsec = _CLOCK(data, 4)   # the header's stamp, after the CDR header
+                    self._js_ns = sec * 1_000_000_000 + nsec
+                if self._tf is not None:
+                    self._tf_pending.append((data, log_time, src))
             elif entry.topic == self._description_topic:
                 self._on_description(data, log_time)
+
+    def _acknowledge(self):
+        """Say on plant/collected how far the joint states are recorded (a lockstep plant
+        runs no further ahead of its collectors than its window)."""
+        ns = self._js_ns
+        if ns is None or ns == self._acked_ns:
+            return
+        self._acked_ns = ns
+        self._ack_msg.time_ref.sec, self._ack_msg.time_ref.nanosec = divmod(ns, 1_000_000_000)
+        self._pub_collected.publish(self._ack_msg)
 
     def _on_description(self, data, log_time):
         """A robot_description (std_msgs/String): /tf_static now, /tf from the joint states on."""

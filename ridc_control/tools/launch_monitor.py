@@ -22,7 +22,7 @@ import signal
 import threading
 import time
 
-from ..runplan import ExperimentError, ExperimentInterrupted, RunPlan
+from ..runplan import LAUNCH_MONITOR_NODE, ExperimentError, ExperimentInterrupted, RunPlan
 
 __all__ = ["SuiteFailure", "SuiteMonitor", "progress_line", "exit_status", "COMPLETE", "LATER",
            "RECHECK"]
@@ -86,8 +86,8 @@ class SuiteMonitor:
         if node is None:
             from .launcher_node import LauncherNode
             plan = self.plan
-            node = LauncherNode(plan.cfg.mode, plan.collect, plan.namespace, name="ridc_launch",
-                                realtime=False)
+            node = LauncherNode(plan.cfg.mode, plan.collect, plan.namespace,
+                                name=LAUNCH_MONITOR_NODE, realtime=False)
         self.node = node
         self._thread.start()
         atexit.register(self.close)

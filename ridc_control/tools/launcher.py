@@ -170,6 +170,7 @@ def summarize(plan: RunPlan, monitor, summary: dict, t_start, t_done):
     :class:`.launcher_node.LauncherNode`) collected the samples, their metrics to ``summary``
     (a recorder's bag is analysed once it is closed: :func:`metrics_from_bag`)."""
     cfg = plan.cfg
+    _wait_collected(plan, monitor)
     monitor.drain()
     summary["dropped_commands"] = int(monitor.status.get("dropped_commands", 0))
     summary["wall_time_s"] = t_done - t_start
@@ -181,6 +182,18 @@ def summarize(plan: RunPlan, monitor, summary: dict, t_start, t_done):
         time.sleep(0.3)  # the recorder's last poll; SIGINT then drains and closes the bag
     if cfg.mode == "realtime" and len(monitor.internals) and monitor.internals_fields:
         summary.update(_loop_stats(monitor, summary))
+
+
+def _wait_collected(plan: RunPlan, monitor):
+    """In lockstep, until the run's collector (this launcher, or the recorder) has taken the last
+    joint state: the plant held it no further ahead than its window, and the rest is in flight."""
+    if plan.collector is None or plan.cfg.duration <= 0:
+        return
+    dt_ns = int(round(plan.dt * 1e9))
+    last = int(round(plan.cfg.duration * 1e9 / dt_ns)) * dt_ns
+    if not monitor.wait_collected(plan.collector, last, plan.params["plant"]["collect_timeout"]):
+        print(f"ridc-experiment: warning: {plan.collector} did not acknowledge the run's last "
+              "joint state", file=sys.stderr)
 
 
 def _split_due(pending, t_now):

@@ -1,6 +1,8 @@
 """The launcher's own ROS node (``/ridc_experiment`` in the suite's namespace): it follows the
 plant's status, calls the nodes' services (``~/ready``, ``plant/start``, parameters) and, when
-no recorder runs, collects the samples the metrics need.
+no recorder runs, collects the samples the metrics need. A lockstep plant is paced by its
+collector (:mod:`ridc_control.collectors`): this node acknowledges the joint states it has taken
+when it collects them, and reads the recorder's acknowledgements when one does.
 
 It is not a node the suite needs: ``ridc-experiment`` (:mod:`.launcher`) starts it next to the
 suite's processes and closes it when the run ends.
@@ -11,7 +13,7 @@ import sys
 import time
 
 from ..run_record import SampleLog
-from ..runplan import ExperimentError
+from ..runplan import LAUNCHER_NODE, ExperimentError
 from .services import call_service
 
 __all__ = ["LauncherNode", "LAUNCHER_RT_PRIORITY"]
@@ -19,9 +21,12 @@ __all__ = ["LauncherNode", "LAUNCHER_RT_PRIORITY"]
 LAUNCHER_RT_PRIORITY = 30   # realtime mode: SCHED_FIFO priority of the launcher's node
 
 
-def _stamp_ns(msg) -> int:
-    st = msg.header.stamp
+def _stamp_ns_of(st) -> int:
     return st.sec * 1_000_000_000 + st.nanosec
+
+
+def _stamp_ns(msg) -> int:
+    return _stamp_ns_of(msg.header.stamp)
 
 
 class LauncherNode:
@@ -38,7 +43,7 @@ class LauncherNode:
     /controller/internals, fields ``internals_fields``); and ``status`` (the plant's last
     status, {field: value})."""
 
-    def __init__(self, mode, collect, namespace="", name="ridc_experiment", realtime=True):
+    def __init__(self, mode, collect, namespace="", name=LAUNCHER_NODE, realtime=True):
         import rclpy
         from rclpy.node import Node
         from rclpy.signals import SignalHandlerOptions
@@ -56,6 +61,10 @@ class LauncherNode:
         self.true_states = SampleLog()
         self.internals_fields = None
         self.first_state_wall = self.last_state_wall = None
+        self.last_state_ns = None   # stamp of the last joint state taken [ns]
+        self._acked_ns = None       # the last stamp acknowledged on plant/collected
+        self.collected = {}         # {collector: the last stamp it acknowledged [ns]}
+        self.pub_collected = None
         self.loop = self._subscribe(mode, collect)
         self.rt = None
         if mode == "realtime" and realtime:
@@ -70,7 +79,7 @@ class LauncherNode:
     def _subscribe(self, mode, collect):
         """The subscriptions, taken from by one HotLoop."""
         from rclpy.qos import QoSProfile
-        from sensor_msgs.msg import JointState
+        from sensor_msgs.msg import JointState, TimeReference
         from std_msgs.msg import Float64MultiArray
         from trajectory_msgs.msg import JointTrajectory
 
@@ -90,6 +99,13 @@ class LauncherNode:
             hot.append(sub(JointTrajectory, TOPICS["desired"], self._on_desired, deep))
         if mode == "realtime":
             hot.append(sub(Float64MultiArray, TOPICS["internals"], self._on_internals, deep))
+        else:   # the lockstep plant's pace (ridc_control.collectors): the launcher's own
+            # acknowledgements when it collects, and those of the others (a recorder)
+            hot.append(sub(TimeReference, TOPICS["collected"], self._on_collected, 100))
+            if collect:
+                self.pub_collected = self.node.create_publisher(TimeReference,
+                                                                TOPICS["collected"], 10)
+                self._ack_msg = TimeReference(source=self.node.get_name())
         return HotLoop(self.node, hot)
 
     def _on_status(self, msg):
@@ -103,6 +119,7 @@ class LauncherNode:
         if self.first_state_wall is None:
             self.first_state_wall = now
         self.last_state_wall = now
+        self.last_state_ns = _stamp_ns(msg)
         self.states.append(_stamp_ns(msg), msg.position, msg.velocity, msg.effort)
 
     def _on_true_state(self, msg):
@@ -111,6 +128,34 @@ class LauncherNode:
     def _on_desired(self, msg):
         pt = msg.points[0]
         self.desired.append(_stamp_ns(msg), pt.positions, pt.velocities)
+
+    def _on_collected(self, msg):
+        ns = _stamp_ns_of(msg.time_ref)
+        if ns > self.collected.get(msg.source, -1):
+            self.collected[msg.source] = ns
+
+    def _acknowledge(self):
+        """Tell the lockstep plant how far this launcher has taken the joint states."""
+        ns = self.last_state_ns
+        if self.pub_collected is None or ns is None or ns == self._acked_ns:
+            return
+        self._acked_ns = ns
+        self._ack_msg.time_ref.sec, self._ack_msg.time_ref.nanosec = divmod(ns, 1_000_000_000)
+        self.pub_collected.publish(self._ack_msg)
+
+    def wait_collected(self, collector, stamp_ns, timeout=60.0) -> bool:
+        """Handle samples until ``collector`` (this launcher's name: its own samples) has taken
+        the joint state stamped ``stamp_ns`` (a lockstep run's last), at most ``timeout`` [s];
+        whether it has."""
+        own = collector == self.node.get_name()
+        end = time.monotonic() + timeout
+        while True:
+            taken = self.last_state_ns if own else self.collected.get(collector)
+            if taken is not None and taken >= stamp_ns:
+                return True
+            if time.monotonic() > end:
+                return False
+            self.spin(0.02)
 
     def _on_internals(self, msg):
         if self.internals_fields is None and msg.layout.dim:
@@ -122,7 +167,9 @@ class LauncherNode:
         sample: the launcher must not take the suite's CPU in the hot second); returns the number
         of samples handled."""
         time.sleep(seconds)
-        return self.loop.spin_once(0)
+        handled = self.loop.spin_once(0)
+        self._acknowledge()
+        return handled
 
     def spin_once(self, timeout):
         """Handle one of the node's events (a service answer, graph changes), waiting up to
