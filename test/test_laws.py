@@ -30,6 +30,20 @@ def design():
 
 
 @pytest.fixture(scope="module")
+def coupled_design():
+    """A design whose Q couples the joints (every scenario's Q is diagonal per joint, where
+    half of B^T P is zero): every entry of B^T P is non-zero, so a law that reads one of them
+    from the wrong place, or drops it, departs from the definition."""
+    Q = np.diag([1e5, 5e4, 100.0, 200.0])
+    Q[0, 1] = Q[1, 0] = 2e4
+    Q[2, 3] = Q[3, 2] = 40.0
+    Q[0, 3] = Q[3, 0] = 500.0
+    d = design_hinf(KP, KV, Q, [0.002, 0.002], 1.0)
+    assert np.all(d.bt_p != 0)
+    return d
+
+
+@pytest.fixture(scope="module")
 def basis():
     return FuzzyBasis(4, (-1.0, -0.5, 0.0, 0.5, 1.0), 0.2124)
 
@@ -142,7 +156,9 @@ def _reference(name, model, design, basis, theta, q, v, qd_, vd, ad, eps_f, lam,
 
 @pytest.mark.parametrize("name", LAWS)
 @pytest.mark.parametrize("generic", [False, True])
-def test_law_matches_definition(name, nominal, design, basis, generic):
+@pytest.mark.parametrize("coupled", [False, True])
+def test_law_matches_definition(name, nominal, design, coupled_design, basis, generic, coupled):
+    design = coupled_design if coupled else design
     law = _law(name, nominal, design, basis, generic=generic)
     theta = np.zeros(basis.size)
     for q, v, qd_, vd, ad in _random_states(2, 25):
