@@ -168,16 +168,22 @@ def test_an_existing_backup_is_refused_and_nothing_is_left(tmp_path, capsys):
     assert bag_main(["recover", "--force", "--no-backup", str(bag_dir)]) == 0
 
 
-def test_a_failed_rewrite_leaves_the_bag_as_it_was(tmp_path, capsys, monkeypatch):
-    bag_dir, _q = _killed_bag(tmp_path)
-    files = {p.name: p.read_bytes() for p in bag_dir.iterdir()}
+def _full_disk_after_the_copy(monkeypatch):
+    """Make recover's rewrite write its copy, then fail as a full disk; returns the real one."""
     real = recover_mod._rewrite
 
     def full_disk(src, dst, custom):
-        real(src, dst, custom)          # the copy is written, then the disk is full
+        real(src, dst, custom)
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(recover_mod, "_rewrite", full_disk)
+    return real
+
+
+def test_a_failed_rewrite_leaves_the_bag_as_it_was(tmp_path, capsys, monkeypatch):
+    bag_dir, _q = _killed_bag(tmp_path)
+    files = {p.name: p.read_bytes() for p in bag_dir.iterdir()}
+    real = _full_disk_after_the_copy(monkeypatch)
     assert bag_main(["recover", str(bag_dir)]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "No space left on device" in err
@@ -189,6 +195,21 @@ def test_a_failed_rewrite_leaves_the_bag_as_it_was(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(recover_mod, "_rewrite", real)
     monkeypatch.setattr(recover_mod.os, "replace", fail_replace)
     assert bag_main(["recover", str(bag_dir)]) == 1
+    assert {p.name: p.read_bytes() for p in bag_dir.iterdir()} == files
+
+
+def test_a_failed_recovery_without_backup_keeps_an_earlier_backup(tmp_path, capsys,
+                                                                 monkeypatch):
+    """--no-backup takes no backup, so a failure must not remove the ``.orig`` of an earlier
+    recovery either: the directory stays as it was, byte for byte."""
+    bag_dir, _q = _killed_bag(tmp_path)
+    assert bag_main(["recover", str(bag_dir)]) == 0     # makes k_0.mcap.orig
+    files = {p.name: p.read_bytes() for p in bag_dir.iterdir()}
+    assert "k_0.mcap.orig" in files
+    capsys.readouterr()
+    _full_disk_after_the_copy(monkeypatch)
+    assert bag_main(["recover", "--force", "--no-backup", str(bag_dir)]) == 1
+    assert "No space left on device" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in bag_dir.iterdir()} == files
 
 
