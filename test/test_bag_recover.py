@@ -84,6 +84,15 @@ def test_recover_keeps_every_field(tmp_path, capsys):
         assert sum(1 for _ in reader.messages(connections=conn)) == 450
 
 
+def _split(bag_dir, later):
+    """The bag ``bag_dir`` (k_0.mcap) as a split recording whose second file, k_1.mcap, is
+    the bag ``later``'s m_0.mcap."""
+    (later / "m_0.mcap").rename(bag_dir / "k_1.mcap")
+    meta = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["k_0.mcap", "k_1.mcap"]
+    (bag_dir / "metadata.yaml").write_text(yaml.safe_dump(meta))
+
+
 def test_a_split_bag_gets_one_metadata_yaml_of_all_its_files(tmp_path, capsys):
     """A bag of two files as a split recording leaves them when killed: the first complete,
     the second (later) unfinished. The second is recovered, the first left as it is, and
@@ -91,11 +100,8 @@ def test_a_split_bag_gets_one_metadata_yaml_of_all_its_files(tmp_path, capsys):
     counts summed over the files, and the span from the first message to the last."""
     bag_dir, q_first = _killed_bag(tmp_path, "k", n=300, kill=False)   # 300 + 300, from 5 s
     later, q_later = _killed_bag(tmp_path, "m", t0_ns=60_000_000_000)  # 450 + 450 kept
-    (later / "m_0.mcap").rename(bag_dir / "k_1.mcap")
+    _split(bag_dir, later)
     complete = (bag_dir / "k_0.mcap").read_bytes()
-    meta = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
-    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["k_0.mcap", "k_1.mcap"]
-    (bag_dir / "metadata.yaml").write_text(yaml.safe_dump(meta))
     assert bag_main(["recover", "--no-backup", str(bag_dir)]) == 0
     assert f"recovered {bag_dir / 'k_1.mcap'}: 900 messages" in capsys.readouterr().out
     assert (bag_dir / "k_0.mcap").read_bytes() == complete
@@ -117,6 +123,31 @@ def test_a_split_bag_gets_one_metadata_yaml_of_all_its_files(tmp_path, capsys):
     assert after.complete and not after.problems
     np.testing.assert_array_equal(after["/joint_states"]["position"],
                                   np.concatenate([q_first, q_later]))
+
+
+def test_a_split_bag_without_messages_spans_nothing(tmp_path, capsys):
+    """A split bag killed before its first message: metadata.yaml's start and duration are
+    those of each of its empty files (0, 0), not a span made up from no messages."""
+    def empty(name, kill):
+        w = BagWriter(tmp_path / "live" / name, metadata=META)
+        w.add_topic("/joint_states", "sensor_msgs/msg/JointState", bh.QOS)
+        w.flush()
+        if not kill:
+            w.close()
+        shutil.copytree(tmp_path / "live" / name, tmp_path / name)
+        w.close()
+        shutil.rmtree(tmp_path / "live")
+        return tmp_path / name
+
+    bag_dir = empty("k", kill=False)
+    _split(bag_dir, empty("m", kill=True))
+    assert bag_main(["recover", "--no-backup", str(bag_dir)]) == 0
+    assert f"recovered {bag_dir / 'k_1.mcap'}: 0 messages" in capsys.readouterr().out
+    info = _info(bag_dir)
+    assert [f["message_count"] for f in info["files"]] == [0, 0] and info["message_count"] == 0
+    for f in info["files"]:
+        assert f["starting_time"] == info["starting_time"] == {"nanoseconds_since_epoch": 0}
+        assert f["duration"] == info["duration"] == {"nanoseconds": 0}
 
 
 def test_no_backup_leaves_no_original(tmp_path, capsys):
