@@ -4,6 +4,7 @@ refusal when a backup exists, and that no failure leaves a ``.recovering`` file 
 import errno
 import os
 import shutil
+import struct
 
 import numpy as np
 import pytest
@@ -148,6 +149,26 @@ def test_a_split_bag_without_messages_spans_nothing(tmp_path, capsys):
     for f in info["files"]:
         assert f["starting_time"] == info["starting_time"] == {"nanoseconds_since_epoch": 0}
         assert f["duration"] == info["duration"] == {"nanoseconds": 0}
+
+
+def test_the_recovered_file_keeps_its_header(tmp_path, capsys):
+    """The MCAP header's profile and library come through the recovery as the file had them
+    (here a profile other than the suite's "ros2", written into the killed file's header)."""
+    bag_dir, _q = _killed_bag(tmp_path)
+    mcap = bag_dir / "k_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    # magic (8), the Header record's opcode 0x01 and length (8), then its profile string
+    assert data[8] == 0x01 and data[17:25] == struct.pack("<I", 4) + b"ros2"
+    data[21:25] = b"test"
+    mcap.write_bytes(bytes(data))
+    before = recover_mod._scan_file(mcap)
+    before.close()
+    assert before.header.profile == "test" and before.header.library
+    assert bag_main(["recover", "--no-backup", str(bag_dir)]) == 0
+    after = recover_mod._scan_file(mcap)
+    after.close()
+    assert after.complete and not after.problems
+    assert (after.header.profile, after.header.library) == ("test", before.header.library)
 
 
 def test_no_backup_leaves_no_original(tmp_path, capsys):
