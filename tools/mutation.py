@@ -39,7 +39,15 @@ GROUPS = {
     "fuzzy": (["ridc_control/fuzzy.py"], ["test/test_fuzzy.py"]),
     "hinf": (["ridc_control/hinf.py"], ["test/test_hinf.py", "test/test_reference_hinf.py"]),
     "laws": (["ridc_control/laws.py"], ["test/test_laws.py"]),
-    "law_kernels": (["ridc_control/law_kernels.py"], ["test/test_laws.py", "test/test_fuzzy.py"]),
+    # and three tests of other files (not the whole files, many times slower without the JIT):
+    # the per-joint estimator against its reference, the projection and anti-windup of Theta^
+    "law_kernels": (["ridc_control/law_kernels.py"], [
+        "test/test_laws.py", "test/test_fuzzy.py",
+        "test/test_kernels.py::test_per_joint_estimator_equals_the_reference",
+        "test/test_adaptation_protections.py::"
+        "test_the_projection_keeps_theta_in_the_ball_and_equals_the_reference",
+        "test/test_adaptation_protections.py::"
+        "test_anti_windup_freezes_theta_exactly_on_saturated_steps"]),
     "ridc_sim": (["ridc_sim/plant.py", "ridc_sim/kernels.py", "ridc_sim/friction.py",
                   "ridc_sim/arm.py"], ["test/test_plant.py", "test/test_dynamics.py",
                                          "test/test_real_loop.py"]),
@@ -183,8 +191,8 @@ def retest_survivors(name, out: Path, tree: Path, args, first: dict) -> dict:
                    check=True)
     c1 = os.times()
     res = results(session)
-    res.update({k: first[k] for k in ("group", "modules", "tests", "candidates", "sampled")},
-               survived_first=first.get("survived_first", first["survived"]),
+    res.update({k: first[k] for k in ("group", "modules", "candidates", "sampled")},
+               tests=GROUPS[name][1], survived_first=first.get("survived_first", first["survived"]),
                cpu_s=first["cpu_s"] + round(c1.children_user + c1.children_system
                                             - c0.children_user - c0.children_system, 1))
     write_survivors(out / f"{name}.survivors.txt", res["survivors"])
@@ -235,9 +243,12 @@ def main(argv=None):
             rows.append(retest_survivors(name, out, tree, args, first[name]))
         else:
             rows.append(run_group(name, out, tree, args))
-        (out / "summary.json").write_text(json.dumps(rows, indent=2))
         print(f"mutation: {name}: {rows[-1]['killed']} of {rows[-1]['mutants']} killed "
               f"({rows[-1]['cpu_s']:.0f} s CPU)", flush=True)
+        if args.retest_survivors:   # the groups not retested keep their rows
+            done = {r["group"]: r for r in rows}
+            rows = [done.get(g, row) for g, row in first.items()]
+        (out / "summary.json").write_text(json.dumps(rows, indent=2))
     text = table(rows) + "\n"
     (out / "summary.md").write_text(text)
     print(text)
