@@ -4,6 +4,7 @@ refusal when a backup exists, and that no failure leaves a ``.recovering`` file 
 import errno
 import os
 import shutil
+import struct
 
 import numpy as np
 import pytest
@@ -84,6 +85,15 @@ def test_recover_keeps_every_field(tmp_path, capsys):
         assert sum(1 for _ in reader.messages(connections=conn)) == 450
 
 
+def _split(bag_dir, later):
+    """The bag ``bag_dir`` (k_0.mcap) as a split recording whose second file, k_1.mcap, is
+    the bag ``later``'s m_0.mcap."""
+    (later / "m_0.mcap").rename(bag_dir / "k_1.mcap")
+    meta = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
+    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["k_0.mcap", "k_1.mcap"]
+    (bag_dir / "metadata.yaml").write_text(yaml.safe_dump(meta))
+
+
 def test_a_split_bag_gets_one_metadata_yaml_of_all_its_files(tmp_path, capsys):
     """A bag of two files as a split recording leaves them when killed: the first complete,
     the second (later) unfinished. The second is recovered, the first left as it is, and
@@ -91,11 +101,8 @@ def test_a_split_bag_gets_one_metadata_yaml_of_all_its_files(tmp_path, capsys):
     counts summed over the files, and the span from the first message to the last."""
     bag_dir, q_first = _killed_bag(tmp_path, "k", n=300, kill=False)   # 300 + 300, from 5 s
     later, q_later = _killed_bag(tmp_path, "m", t0_ns=60_000_000_000)  # 450 + 450 kept
-    (later / "m_0.mcap").rename(bag_dir / "k_1.mcap")
+    _split(bag_dir, later)
     complete = (bag_dir / "k_0.mcap").read_bytes()
-    meta = yaml.safe_load((bag_dir / "metadata.yaml").read_text())
-    meta["rosbag2_bagfile_information"]["relative_file_paths"] = ["k_0.mcap", "k_1.mcap"]
-    (bag_dir / "metadata.yaml").write_text(yaml.safe_dump(meta))
     assert bag_main(["recover", "--no-backup", str(bag_dir)]) == 0
     assert f"recovered {bag_dir / 'k_1.mcap'}: 900 messages" in capsys.readouterr().out
     assert (bag_dir / "k_0.mcap").read_bytes() == complete
@@ -117,6 +124,51 @@ def test_a_split_bag_gets_one_metadata_yaml_of_all_its_files(tmp_path, capsys):
     assert after.complete and not after.problems
     np.testing.assert_array_equal(after["/joint_states"]["position"],
                                   np.concatenate([q_first, q_later]))
+
+
+def test_a_split_bag_without_messages_spans_nothing(tmp_path, capsys):
+    """A split bag killed before its first message: metadata.yaml's start and duration are
+    those of each of its empty files (0, 0), not a span made up from no messages."""
+    def empty(name, kill):
+        w = BagWriter(tmp_path / "live" / name, metadata=META)
+        w.add_topic("/joint_states", "sensor_msgs/msg/JointState", bh.QOS)
+        w.flush()
+        if not kill:
+            w.close()
+        shutil.copytree(tmp_path / "live" / name, tmp_path / name)
+        w.close()
+        shutil.rmtree(tmp_path / "live")
+        return tmp_path / name
+
+    bag_dir = empty("k", kill=False)
+    _split(bag_dir, empty("m", kill=True))
+    assert bag_main(["recover", "--no-backup", str(bag_dir)]) == 0
+    assert f"recovered {bag_dir / 'k_1.mcap'}: 0 messages" in capsys.readouterr().out
+    info = _info(bag_dir)
+    assert [f["message_count"] for f in info["files"]] == [0, 0] and info["message_count"] == 0
+    for f in info["files"]:
+        assert f["starting_time"] == info["starting_time"] == {"nanoseconds_since_epoch": 0}
+        assert f["duration"] == info["duration"] == {"nanoseconds": 0}
+
+
+def test_the_recovered_file_keeps_its_header(tmp_path, capsys):
+    """The MCAP header's profile and library come through the recovery as the file had them
+    (here a profile other than the suite's "ros2", written into the killed file's header)."""
+    bag_dir, _q = _killed_bag(tmp_path)
+    mcap = bag_dir / "k_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    # magic (8), the Header record's opcode 0x01 and length (8), then its profile string
+    assert data[8] == 0x01 and data[17:25] == struct.pack("<I", 4) + b"ros2"
+    data[21:25] = b"test"
+    mcap.write_bytes(bytes(data))
+    before = recover_mod._scan_file(mcap)
+    before.close()
+    assert before.header.profile == "test" and before.header.library
+    assert bag_main(["recover", "--no-backup", str(bag_dir)]) == 0
+    after = recover_mod._scan_file(mcap)
+    after.close()
+    assert after.complete and not after.problems
+    assert (after.header.profile, after.header.library) == ("test", before.header.library)
 
 
 def test_no_backup_leaves_no_original(tmp_path, capsys):
@@ -168,16 +220,22 @@ def test_an_existing_backup_is_refused_and_nothing_is_left(tmp_path, capsys):
     assert bag_main(["recover", "--force", "--no-backup", str(bag_dir)]) == 0
 
 
-def test_a_failed_rewrite_leaves_the_bag_as_it_was(tmp_path, capsys, monkeypatch):
-    bag_dir, _q = _killed_bag(tmp_path)
-    files = {p.name: p.read_bytes() for p in bag_dir.iterdir()}
+def _full_disk_after_the_copy(monkeypatch):
+    """Make recover's rewrite write its copy, then fail as a full disk; returns the real one."""
     real = recover_mod._rewrite
 
     def full_disk(src, dst, custom):
-        real(src, dst, custom)          # the copy is written, then the disk is full
+        real(src, dst, custom)
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
     monkeypatch.setattr(recover_mod, "_rewrite", full_disk)
+    return real
+
+
+def test_a_failed_rewrite_leaves_the_bag_as_it_was(tmp_path, capsys, monkeypatch):
+    bag_dir, _q = _killed_bag(tmp_path)
+    files = {p.name: p.read_bytes() for p in bag_dir.iterdir()}
+    real = _full_disk_after_the_copy(monkeypatch)
     assert bag_main(["recover", str(bag_dir)]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "No space left on device" in err
@@ -189,6 +247,21 @@ def test_a_failed_rewrite_leaves_the_bag_as_it_was(tmp_path, capsys, monkeypatch
     monkeypatch.setattr(recover_mod, "_rewrite", real)
     monkeypatch.setattr(recover_mod.os, "replace", fail_replace)
     assert bag_main(["recover", str(bag_dir)]) == 1
+    assert {p.name: p.read_bytes() for p in bag_dir.iterdir()} == files
+
+
+def test_a_failed_recovery_without_backup_keeps_an_earlier_backup(tmp_path, capsys,
+                                                                 monkeypatch):
+    """--no-backup takes no backup, so a failure must not remove the ``.orig`` of an earlier
+    recovery either: the directory stays as it was, byte for byte."""
+    bag_dir, _q = _killed_bag(tmp_path)
+    assert bag_main(["recover", str(bag_dir)]) == 0     # makes k_0.mcap.orig
+    files = {p.name: p.read_bytes() for p in bag_dir.iterdir()}
+    assert "k_0.mcap.orig" in files
+    capsys.readouterr()
+    _full_disk_after_the_copy(monkeypatch)
+    assert bag_main(["recover", "--force", "--no-backup", str(bag_dir)]) == 1
+    assert "No space left on device" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in bag_dir.iterdir()} == files
 
 
