@@ -1,0 +1,59 @@
+# Tuned for the real loop of config/tuning/fair_real.yaml (2 ms control, model error, delay,
+# encoder, noise; its uncertainty.set and parameters): seed 12 resumed to 384 trials
+# (docs/fair_comparison.md, "384 trials"); the plant: section below is the study
+# scenario's ideal loop: only the controller: values were tuned.
+# ridc-tune fair_real.yaml: law fbc, best of 384 trials x 16 arms, seed 12 (trial 310, objective 0.0775227);
+# the study scenario with the tuned controller values.
+plant:
+  ros__parameters:
+    scenario: study
+    arm: {m1: 2.74, m2: 2.01, r1: 0.115, r2: 0.13, g: 9.81}
+    friction:
+      coulomb: [4.0, 4.0]
+      viscous: [0.5, 0.5]
+      sign: tanh
+      v_scale: 0.001
+    disturbance:
+      amplitude: [1.0, 1.0]
+    torque_limit: [20.0, 20.0]
+    initial:
+      q: [4.0, 4.0]
+      qd: [0.0, 0.0]
+    integrator: moreau
+    substeps: 2
+    dt: 0.001
+controller:
+  ros__parameters:
+    law: fbc
+    dt: 0.001
+    nominal: {m1: 1.9, m2: 1.2, r1: 0.08, r2: 0.1, g: 9.81}
+    kp: [71.92586410141587, 71.92586410141587]
+    kv: [10.71485574532006, 10.71485574532006]
+    hinf:
+      q: [16828.051920018093, 16828.051920018093, 1.204441100063509, 1.204441100063509]
+      r: [0.001342374964891662, 0.001342374964891662]
+      rho2: 2.80987552740544
+    fuzzy:
+      centres: [-1.0, -0.5, 0.0, 0.5, 1.0]
+      sigma: 0.2124
+      input_scale: [0.3972601947935707, 2.2060546326202988, 0.3972601947935707, 2.2060546326202988]
+    adaptation: {lambda: 0.21480623103057145, l: 4680.732632994132, eps_f: 25911.76598685319}
+trajectory:
+  ros__parameters:
+    trajectory: sine
+    dt: 0.001
+    sine:
+      amplitude: [1.0, 1.0]
+      omega: [1.0, 1.0]
+      phase: [0.0, 1.5707963267948966]
+      offset: [0.0, 0.0]
+    circle:
+      center: [0.12, 0.08]
+      radius: 0.05
+      omega: 1.0
+      link_lengths: [0.115, 0.13]
+      elbow: 1.0
+    quintic:
+      start: [0.0, 0.0]
+      goal: [1.0, -1.0]
+      move_time: 5.0
