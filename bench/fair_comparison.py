@@ -17,7 +17,8 @@ Each directory is one seed of the same spec (``ridc-tune config/tuning/fair_real
   the joints) with a paired bootstrap 95 % interval, the median per-arm ratio with its interval,
   P(ffc better) with a Wilson interval, and how many arms chatter for each;
 * what decides it: the same ratio split by the sensor delay and by the arm's largest realized
-  gain D^-1 D^ (``gain_max``).
+  gain D^-1 D^ (``gain_max``);
+* ffc against fbc in the tuning objective (penalties included) with a paired bootstrap interval.
 
 ``--tracked N``: re-runs the first N held-out arms of each directory with the tracked designs
 ``config/tuning/fair_real_best/seed<S>/<law>.yaml`` (``seed<S>_<T>`` for a study resumed to T
@@ -40,7 +41,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from ridc_control.smoothness import CHATTER_FACTOR, row_chatter_ratio  # noqa: E402
 from ridc_control.sweep_report import load_runs, wilson  # noqa: E402
-from ridc_control.tune import plateau, storage_url  # noqa: E402
+from ridc_control.tune import arm_objective, plateau, storage_url  # noqa: E402
 
 LAWS = ("ffc", "fbc", "afc", "idc")
 RESAMPLES = 4000
@@ -146,13 +147,30 @@ def split_stats(pairs, values, rng, smooth=None):
     return out
 
 
+def objective_ratio(pairs, ref_rows, obj, rng):
+    """The tuning objective's ratio a / b (the mean arm cost, chatter and saturation penalties
+    included, the chatter against the reference idc's row on the same arm) with a paired
+    bootstrap 95 % interval; ``pairs``: {sample: (row a, row b)}, ``ref_rows``: {sample: row}."""
+    ca = np.array([arm_objective(a, obj, ref_rows[i])[0] for i, (a, _) in pairs.items()])
+    cb = np.array([arm_objective(b, obj, ref_rows[i])[0] for i, (_, b) in pairs.items()])
+    idx = rng.integers(0, ca.size, size=(RESAMPLES, ca.size))
+    boot = ca[idx].mean(axis=1) / cb[idx].mean(axis=1)
+    return {"arms": int(ca.size), "mean_a": float(ca.mean()), "mean_b": float(cb.mean()),
+            "ratio_of_means": float(ca.mean() / cb.mean()),
+            "ratio_of_means_ci95": [float(x) for x in np.percentile(boot, [2.5, 97.5])]}
+
+
 def _ci(s, key, fmt=".3g"):
     lo, hi = s[f"{key}_ci95"]
     return f"{s[key]:{fmt}} [{lo:{fmt}}, {hi:{fmt}}]"
 
 
-def report(runs, heldout):
+def report(runs, heldout, spec_file="config/tuning/fair_real.yaml"):
+    from ridc_control.tune_spec import load_tune_spec
+
     rng = np.random.default_rng(2026)
+    rng_objective = np.random.default_rng(2027)   # its own stream: the tables above keep theirs
+    obj = load_tune_spec(spec_file).objective
     doc = {"plateau": {}, "heldout_objective": {}, "ffc_vs_fbc": {}, "split": {}, "chatter": {}}
     print("## Best-so-far plateau (objective, rad²)\n")
     print("| seed dir | law | trials (pruned) | best at 1/4 | 1/2 | 3/4 | all | last half "
@@ -196,6 +214,8 @@ def report(runs, heldout):
                   <= CHATTER_FACTOR}
         doc["split"][str(run)] = split_stats(pairs, values, rng, smooth)
         doc.setdefault("chatter_by_counts", {})[str(run)] = chatter_by_counts(by, values, ref)
+        doc.setdefault("objective_ratio", {})[str(run)] = objective_ratio(pairs, by[ref], obj,
+                                                                          rng_objective)
         print(f"| {Path(run).name} | {s['arms']} | {s['mean_a']:.3g} / {s['mean_b']:.3g} | "
               f"{_ci(s, 'ratio_of_means')} | {_ci(s, 'median_ratio')} | "
               f"{_ci(s, 'p_a_better', '.3f')} | {ch['ffc_tuned'][0]} / {ch['fbc_tuned'][0]} "
@@ -214,6 +234,12 @@ def report(runs, heldout):
         for label, groups in split.items():
             print(f"- {Path(run).name} {label}: " + ", ".join(
                 f"{c}: {k} / {n} ({100 * k / n:.0f} %)" for c, (k, n) in groups.items()))
+    print("\n## ffc against fbc in the tuning objective (chatter and saturation penalties "
+          "included)\n")
+    print("| seed dir | arms | objective ffc / fbc (rad²) | ratio [95 % CI] |\n|---|---|---|---|")
+    for run, s in doc["objective_ratio"].items():
+        print(f"| {Path(run).name} | {s['arms']} | {s['mean_a']:.4g} / {s['mean_b']:.4g} | "
+              f"{_ci(s, 'ratio_of_means')} |")
     return doc
 
 
