@@ -628,34 +628,41 @@ def test_a_stalled_collector_loses_no_lockstep_sample(procs, tmp_path, stalled):
     """The run's collector (the launcher without a bag, else the recorder) stopped (SIGSTOP) for
     3 s mid-run, as a CPU-starved process is: the plant holds within its window instead of
     running on and overflowing its writers' history, and the run ends with every sample."""
+    from sensor_msgs.msg import TimeReference
     from std_msgs.msg import Float64MultiArray
     out = tmp_path / "summary.json"
     cmd = [str(BIN / "ridc-experiment"), "--law", "ffc", "--duration", "10", "--json", str(out),
            "--domain-id", str(procs.domain), "--log-dir", str(tmp_path / "logs")]
     cmd += ["--no-record"] if stalled == "launcher" else ["--bag", str(tmp_path / "bag")]
+    name = "ridc_experiment" if stalled == "launcher" else "recorder"
     launcher = procs.start("launcher", cmd, separate_stderr=True)
     watch = RosClient(procs.env, name="ridc_test_watch")
     try:
         watch.subscribe("/plant/status", Float64MultiArray)
+        watch.subscribe("/plant/collected", TimeReference)
         assert watch.spin_until(lambda: any(r.get("step", 0) >= 1000
                                             for r in watch.records("/plant/status")),
                                 90.0, [launcher]), "the run did not reach step 1000"
         pids = ([launcher.pid] if stalled == "launcher"
                 else descendants_of(launcher.pid, "recorder_node"))
         assert len(pids) == 1, pids
-        before = watch.records("/plant/status")[-1]["step"]
         os.kill(pids[0], signal.SIGSTOP)
         try:
             watch.spin_for(3.0)
             after = watch.records("/plant/status")[-1]["step"]
+            watch.spin_for(0.5)   # the acknowledgements sent before the stop: all here by now
+            acks = [m.time_ref for m in watch.logs["/plant/collected"] if m.source == name]
         finally:
             os.kill(pids[0], signal.SIGCONT)
     finally:
         watch.close()
-    # the collector had taken at most the step of the stop, which the status (every 0.1 s) may
-    # show up to a few hundred steps late: the window (500) and that lag bound the steps after
-    assert after - before <= 500 + 400 and after < 10000, (
-        f"the plant ran on while its collector was stopped: step {before} then {after}")
+    # a stopped collector acknowledges nothing more: the plant holds at most the window (500)
+    # steps after its last acknowledgement (all of which have arrived here after 3 s)
+    assert acks, f"no acknowledgement from {name} on /plant/collected"
+    last = max(round((t.sec * 10**9 + t.nanosec) / 1e6) for t in acks)
+    assert after <= last + 501 and after < 10000, (
+        f"the plant ran on while its collector was stopped: step {after}, the {stalled}'s last "
+        f"acknowledgement step {last}")
     assert launcher.wait(120) == 0, launcher.stderr()
     summary = json.loads(out.read_text())
     assert summary["samples"] == 10001 and summary["complete"], (
