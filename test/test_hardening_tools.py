@@ -198,15 +198,19 @@ def test_sweep_and_tuning_check_the_base_scenario(tmp_path, capsys):
 
 # --- 13. Ctrl-C in ridc-tune ------------------------------------------------------------------
 
-def _wait_for_a_trial(db, timeout=60.0):
-    """Poll the optuna storage ``db`` (sqlite) until it holds a trial; fail after ``timeout``."""
+def _wait_for_a_trial(db, timeout=300.0):
+    """Poll the optuna storage ``db`` (sqlite) until it holds a completed trial, so that the
+    kernels are compiled: a first trial may still be compiling them in a fresh clone, and the
+    interrupt waits for that to return (the likely cause of a 60 s timeout seen once under
+    load); fail after ``timeout``."""
     import sqlite3
     end = time.monotonic() + timeout
     while True:
         if db.is_file():
             con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1.0)
             try:
-                if con.execute("SELECT COUNT(*) FROM trials").fetchone()[0] > 0:
+                if con.execute("SELECT COUNT(*) FROM trials WHERE state = 'COMPLETE'"
+                               ).fetchone()[0] > 0:
                     return
             except sqlite3.OperationalError:   # the tables are not created yet, or locked
                 pass
