@@ -67,9 +67,8 @@ def main(argv=None):
         for source in ("ffc", "fbc"):
             design = f"fair_real_best/seed{seed}_{args.trials}/{source}.yaml"
             rows, _ = _sweep(design, ["ffc", "fbc"], args.samples, args.workers)
-            by_ref = {"ref": ref}
             pairs, by = _pairs(rows, "ffc", "fbc")
-            by.update(by_ref)
+            by["ref"] = ref
             s = ratio_stats(list(pairs.values()), rng)
             ch = {law: chatter_count(by, law, "ref") for law in ("ffc", "fbc")}
             o = objective_ratio(pairs, ref, obj, rng_obj)

@@ -51,7 +51,9 @@ class CollectorWatermarks:
         return [name for _, name in sorted(late)]
 
     def may_publish(self, k: int) -> bool:
-        return not self.behind(k)
+        """Whether no collector is more than the window behind step ``k`` (once per step: no
+        list, no sort, unlike :meth:`behind`)."""
+        return all(k - step <= self.window for step in self.taken.values())
 
     def have_taken(self, k: int) -> bool:
         """Whether every collector has taken step ``k`` (the run's last, before the plant ends)."""

@@ -55,7 +55,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.time import Time
-from sensor_msgs.msg import TimeReference
 
 from ..bag import BagError, BagWriteError, BagWriter, MsgDefError, load_bag
 from ..bag.tf import TfRecorder
@@ -64,6 +63,7 @@ from ..params import default as schema_default
 from ..params import spec as schema_spec
 from ..topics import MSG_TYPES, RECORDED, TOPICS
 from .base_node import descriptor, run_node
+from .collected_pub import CollectedPublisher
 from .diagnostics_pub import DiagnosticsPublisher
 from .lifecycle import stop_requested
 from .message_types import DrainedGroup, message_class
@@ -213,9 +213,8 @@ class Recorder(Node):
                 if sub.topic_name == self._clock_topic and sub.callback_group is not self._group:
                     self.destroy_subscription(sub)
         # a lockstep plant's pace (ridc_control.collectors): the last joint state written
-        self._js_ns = self._acked_ns = None
-        self._pub_collected = self.create_publisher(TimeReference, TOPICS["collected"], 10)
-        self._ack_msg = TimeReference(source=self.get_name())
+        self._js_last = None
+        self._collected = CollectedPublisher(self)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._poll_timer = self.create_timer(self.poll_period, self.poll, clock=steady)
@@ -409,9 +408,7 @@ class Recorder(Node):
                 entry.last_seq = seq
             write(entry.channel, data, log_time, src, seq or 0)
             if entry.topic == self._js_topic:
-                if len(data) >= 12 and data[1] == 1:   # little-endian CDR
-                    sec, nsec = _CLOCK(data, 4)   # the header's stamp, after the CDR header
-                    self._js_ns = sec * 1_000_000_000 + nsec
+                self._js_last = data
                 if self._tf is not None:
                     self._tf_pending.append((data, log_time, src))
             elif entry.topic == self._description_topic:
@@ -419,13 +416,12 @@ class Recorder(Node):
 
     def _acknowledge(self):
         """Say on plant/collected how far the joint states are recorded (a lockstep plant
-        runs no further ahead of its collectors than its window)."""
-        ns = self._js_ns
-        if ns is None or ns == self._acked_ns:
-            return
-        self._acked_ns = ns
-        self._ack_msg.time_ref.sec, self._ack_msg.time_ref.nanosec = divmod(ns, 1_000_000_000)
-        self._pub_collected.publish(self._ack_msg)
+        runs no further ahead of its collectors than its window): the stamp of the last one of
+        this poll, read once per poll."""
+        data = self._js_last
+        if data is not None and len(data) >= 12 and data[1] == 1:   # little-endian CDR
+            sec, nsec = _CLOCK(data, 4)   # the header's stamp, after the CDR header
+            self._collected.say(sec * 1_000_000_000 + nsec)
 
     def _on_description(self, data, log_time):
         """A robot_description (std_msgs/String): /tf_static now, /tf from the joint states on."""

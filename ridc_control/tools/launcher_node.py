@@ -21,12 +21,9 @@ __all__ = ["LauncherNode", "LAUNCHER_RT_PRIORITY"]
 LAUNCHER_RT_PRIORITY = 30   # realtime mode: SCHED_FIFO priority of the launcher's node
 
 
-def _stamp_ns_of(st) -> int:
-    return st.sec * 1_000_000_000 + st.nanosec
-
-
 def _stamp_ns(msg) -> int:
-    return _stamp_ns_of(msg.header.stamp)
+    st = msg.header.stamp
+    return st.sec * 1_000_000_000 + st.nanosec
 
 
 class LauncherNode:
@@ -62,9 +59,8 @@ class LauncherNode:
         self.internals_fields = None
         self.first_state_wall = self.last_state_wall = None
         self.last_state_ns = None   # stamp of the last joint state taken [ns]
-        self._acked_ns = None       # the last stamp acknowledged on plant/collected
         self.collected = {}         # {collector: the last stamp it acknowledged [ns]}
-        self.pub_collected = None
+        self.acknowledger = None    # nodes.collected_pub.CollectedPublisher, when collecting
         self.loop = self._subscribe(mode, collect)
         self.rt = None
         if mode == "realtime" and realtime:
@@ -103,9 +99,8 @@ class LauncherNode:
             # acknowledgements when it collects, and those of the others (a recorder)
             hot.append(sub(TimeReference, TOPICS["collected"], self._on_collected, 100))
             if collect:
-                self.pub_collected = self.node.create_publisher(TimeReference,
-                                                                TOPICS["collected"], 10)
-                self._ack_msg = TimeReference(source=self.node.get_name())
+                from ..nodes.collected_pub import CollectedPublisher
+                self.acknowledger = CollectedPublisher(self.node)
         return HotLoop(self.node, hot)
 
     def _on_status(self, msg):
@@ -119,8 +114,8 @@ class LauncherNode:
         if self.first_state_wall is None:
             self.first_state_wall = now
         self.last_state_wall = now
-        self.last_state_ns = _stamp_ns(msg)
-        self.states.append(_stamp_ns(msg), msg.position, msg.velocity, msg.effort)
+        self.last_state_ns = ns = _stamp_ns(msg)
+        self.states.append(ns, msg.position, msg.velocity, msg.effort)
 
     def _on_true_state(self, msg):
         self.true_states.append(_stamp_ns(msg), msg.position, msg.velocity, msg.effort)
@@ -130,18 +125,10 @@ class LauncherNode:
         self.desired.append(_stamp_ns(msg), pt.positions, pt.velocities)
 
     def _on_collected(self, msg):
-        ns = _stamp_ns_of(msg.time_ref)
+        from ..nodes.base_node import stamp_ns
+        ns = stamp_ns(msg.time_ref)
         if ns > self.collected.get(msg.source, -1):
             self.collected[msg.source] = ns
-
-    def _acknowledge(self):
-        """Tell the lockstep plant how far this launcher has taken the joint states."""
-        ns = self.last_state_ns
-        if self.pub_collected is None or ns is None or ns == self._acked_ns:
-            return
-        self._acked_ns = ns
-        self._ack_msg.time_ref.sec, self._ack_msg.time_ref.nanosec = divmod(ns, 1_000_000_000)
-        self.pub_collected.publish(self._ack_msg)
 
     def wait_collected(self, collector, stamp_ns, timeout=60.0) -> bool:
         """Handle samples until ``collector`` (this launcher's name: its own samples) has taken
@@ -168,7 +155,8 @@ class LauncherNode:
         of samples handled."""
         time.sleep(seconds)
         handled = self.loop.spin_once(0)
-        self._acknowledge()
+        if self.acknowledger is not None:   # how far this launcher has taken the joint states
+            self.acknowledger.say(self.last_state_ns)
         return handled
 
     def spin_once(self, timeout):
