@@ -640,8 +640,12 @@ def test_a_stalled_collector_loses_no_lockstep_sample(procs, tmp_path, stalled):
     try:
         watch.subscribe("/plant/status", Float64MultiArray)
         watch.subscribe("/plant/collected", TimeReference)
+        # mid-run, and the test's reader matched with the collector's acknowledgements (its
+        # discovery may come after the plant's under load)
         assert watch.spin_until(lambda: any(r.get("step", 0) >= 1000
-                                            for r in watch.records("/plant/status")),
+                                            for r in watch.records("/plant/status"))
+                                and any(m.source == name
+                                        for m in watch.logs.get("/plant/collected", [])),
                                 90.0, [launcher]), "the run did not reach step 1000"
         pids = ([launcher.pid] if stalled == "launcher"
                 else descendants_of(launcher.pid, "recorder_node"))
