@@ -12,8 +12,11 @@ from __future__ import annotations
 import os
 import signal
 import socket
-from concurrent.futures import ProcessPoolExecutor
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from multiprocessing.connection import wait as mp_wait
 
+from . import interrupts
 from .errors import RidcError
 
 __all__ = ["Executor", "ExecutorError", "CONNECT_TIMEOUT_S"]
@@ -77,8 +80,10 @@ class Executor:
         candidate fails its own trial only), and ``done`` is told it too.
         """
         out = [None] * len(tasks)
+        interrupts.checkpoint()   # a Ctrl-C that Python dropped since the last map
         if self.client is None and self.pool is None:
             for i, args in enumerate(tasks):
+                interrupts.checkpoint()
                 try:
                     out[i] = fn(*args)
                 except Exception as exc:
@@ -91,14 +96,12 @@ class Executor:
         if self.client is not None:
             from distributed import as_completed
             futures = {self.client.submit(fn, *args, pure=False): i for i, args in enumerate(tasks)}
-            finished = as_completed(list(futures))
+            finished = ((futures[f], f) for f in as_completed(list(futures)))
         else:
-            from concurrent.futures import as_completed
-            futures = {self.pool.submit(fn, *args): i for i, args in enumerate(tasks)}
-            finished = as_completed(futures)
+            futures, finished = {}, _pool_finished(self.pool, fn, tasks)   # it cancels its own
         try:
-            for f in finished:
-                i = futures[f]
+            for i, f in finished:
+                interrupts.checkpoint()
                 exc = f.exception()
                 if exc is not None and not capture:
                     raise exc
@@ -110,6 +113,8 @@ class Executor:
                 if not f.done():
                     f.cancel()
             raise
+        finally:
+            finished.close()   # now, not when collected: the pool's SIGINT handler goes with it
         return out
 
     def close(self, abort=False):
@@ -117,8 +122,7 @@ class Executor:
         Ctrl-C; else once their tasks are done) and a Dask client this executor connected."""
         if self.pool is not None:
             if abort:
-                for process in list(getattr(self.pool, "_processes", {}).values()):
-                    process.terminate()
+                _stop(list((getattr(self.pool, "_processes", None) or {}).values()))
             self.pool.shutdown(wait=not abort, cancel_futures=True)
             self.pool = None
         if self.client is not None and self._own:
@@ -130,6 +134,48 @@ class Executor:
 
     def __exit__(self, exc_type, exc, tb):
         self.close(abort=exc_type is not None and issubclass(exc_type, KeyboardInterrupt))
+
+
+def _pool_finished(pool, fn, tasks):
+    """``(i, future)`` of ``fn(*tasks[i])`` submitted to the local ``pool``, as they finish
+    (those finishing together in task order); Ctrl-C is raised between waits, never inside one,
+    and closing or leaving this generator cancels the tasks not started.
+
+    Submitting and waiting take the futures' locks, which the pool's own thread needs: SIGINT
+    is deferred there (:mod:`.interrupts`) and raised between timed waits (PEP 475 resumes a
+    wait the signal interrupted)."""
+    with interrupts.deferred():
+        futures = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
+        pending = set(futures)
+        try:
+            while pending:
+                done, pending = wait(pending, timeout=_SIGINT_POLL_S, return_when=FIRST_COMPLETED)
+                interrupts.checkpoint()
+                for f in sorted(done, key=futures.__getitem__):
+                    yield futures[f], f
+        finally:
+            for f in pending:
+                f.cancel()
+
+
+# Seconds a stopped worker has to end on SIGTERM before SIGKILL.
+_STOP_GRACE_S = 2.0
+# Seconds between looks at a deferred Ctrl-C: the latency of an interrupt while tasks run.
+_SIGINT_POLL_S = 0.2
+
+
+def _stop(processes, grace=_STOP_GRACE_S):
+    """SIGTERM to the worker ``processes``, then SIGKILL to any not gone within ``grace`` s: a
+    worker left alive would hold the caller's stdout and stderr open after it exits. Their
+    sentinels say who has ended (the pool's own thread may reap them first)."""
+    for process in processes:
+        process.terminate()
+    ended, deadline = set(), time.monotonic() + grace
+    while len(ended) < len(processes) and (left := deadline - time.monotonic()) > 0:
+        ended.update(mp_wait([p.sentinel for p in processes if p.sentinel not in ended], left))
+    for process in processes:
+        if process.sentinel not in ended:
+            process.kill()
 
 
 def _ignore_sigint():

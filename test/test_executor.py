@@ -41,6 +41,34 @@ def test_a_failed_task_is_raised_or_is_its_result(workers):
     assert isinstance(out[2], ArithmeticError) and str(out[2]) == "task 2 fails"
 
 
+def test_ctrl_c_while_workers_run_is_raised_by_map_and_the_handler_is_back():
+    """SIGINT while map waits on the pool: KeyboardInterrupt out of map (raised between waits,
+    not inside concurrent.futures' locks), Python's own SIGINT handler restored, and the same
+    executor still maps."""
+    import os
+    import signal
+    import threading
+    with Executor(workers=2) as ex:
+        ex.map(_square_after, [(1, 0.0), (2, 0.0)])   # both workers up before the clock starts
+        timer = threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT))
+        t0 = time.monotonic()
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            ex.map(_square_after, [(i, 30.0) for i in range(2)])
+        assert time.monotonic() - t0 < 20.0   # not the tasks' 30 s
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with Executor(workers=2) as ex:
+        assert ex.map(_square_after, [(3, 0.0), (4, 0.0)]) == [9, 16]
+
+
+def test_a_failed_task_leaves_ctrl_c_as_it_was():
+    import signal
+    with Executor(workers=2) as ex:
+        with pytest.raises(ArithmeticError):
+            ex.map(_fails, [(i,) for i in range(4)])
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_scatter_is_the_value_itself_locally():
     base = {"plant": {"dt": 1e-3}}
     with Executor(workers=1) as ex:

@@ -231,7 +231,14 @@ def test_ctrl_c_in_ridc_tune_is_one_line_and_exit_130(tmp_path):
         assert first.startswith("ridc-tune: 1 laws"), first
         _wait_for_a_trial(out / "study.db")   # interrupted with trials in the study, not before
         os.killpg(p.pid, signal.SIGINT)   # as a terminal's Ctrl-C: the whole process group
-        _, err = p.communicate(timeout=60)
+        try:
+            _, err = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:   # who is left, and what it said, before they go
+            left = subprocess.run(["ps", "-o", "pid,stat,wchan:20,args", "-g", str(p.pid)],
+                                  capture_output=True, text=True).stdout
+            os.killpg(p.pid, signal.SIGKILL)
+            pytest.fail(f"ridc-tune alive 60 s after Ctrl-C (exit status {p.poll()}):\n{left}"
+                        f"stderr: {p.communicate(timeout=10)[1][-2000:]}")
     finally:
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
@@ -255,10 +262,11 @@ def test_an_interrupted_executor_stops_its_workers_at_once():
     ex.close(abort=True)
     # gone or a zombie, by pid: the pool's own thread may reap a worker first, after which
     # Process.is_alive() of our handle can still say True (its waitpid finds no child)
-    while not all(_ended(pid) for pid in pids) and time.monotonic() - t0 < 10:
+    # the futures are failed by the pool's own thread once it sees the workers gone
+    while not (all(_ended(pid) for pid in pids) and all(f.done() for f in futures)) \
+            and time.monotonic() - t0 < 10:
         time.sleep(0.01)
-    assert time.monotonic() - t0 < 5, [(pid, _ended(pid)) for pid in pids]
-    assert all(f.done() for f in futures)
+    assert time.monotonic() - t0 < 5, [(pid, _ended(pid)) for pid in pids] + futures
 
 
 def _ended(pid) -> bool:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import yaml
 
+from .. import interrupts
 from ..errors import RidcError
 from ..executor import Executor
 from ..outputs import fresh_dir, os_reason, writable_dir
@@ -74,6 +75,11 @@ def _report(path, plot):
 
 
 def main(argv=None):
+    with interrupts.ctrl_c_never_lost():   # a Ctrl-C that Python drops is raised at the next task
+        return _main(argv)
+
+
+def _main(argv):
     args = build_parser().parse_args(argv)
     if args.report:
         return _report(args.report, not args.no_plot)

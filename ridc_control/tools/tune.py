@@ -29,6 +29,7 @@ from pathlib import Path
 
 import yaml
 
+from .. import interrupts
 from ..errors import RidcError
 from ..executor import Executor
 from ..outputs import os_reason, writable_dir
@@ -237,6 +238,11 @@ def _run(args, spec, out, executor):
 
 
 def main(argv=None):
+    with interrupts.ctrl_c_never_lost():   # a Ctrl-C that Python drops is raised at the next task
+        return _main(argv)
+
+
+def _main(argv):
     args = build_parser().parse_args(argv)
     executor = None
     interrupted = False
