@@ -50,8 +50,10 @@ def checkpoint() -> None:
 def ctrl_c_never_lost():
     """For a tool's ``main``: SIGINT raises KeyboardInterrupt as Python's own handler does and is
     remembered for :func:`checkpoint`. Off the main thread (no signal handling there) it
-    changes nothing. The previous handler is restored on exit."""
-    if not _in_main_thread():
+    changes nothing, and so it does where SIGINT is not Python's own handler (ignored, as in a
+    job that a shell started in the background, or a handler of the caller's). The previous
+    handler is restored on exit."""
+    if not _in_main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         yield
         return
     old = signal.signal(signal.SIGINT, _on_sigint)

@@ -89,3 +89,15 @@ def test_deferred_changes_nothing_under_a_callers_own_handler():
     finally:
         signal.signal(signal.SIGINT, old)
     assert seen == [signal.SIGINT]
+
+
+def test_an_ignored_ctrl_c_stays_ignored():
+    # a job started in the background by a shell inherits SIGINT ignored; a tool keeps that
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with interrupts.ctrl_c_never_lost():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            signal.raise_signal(signal.SIGINT)
+            interrupts.checkpoint()
+    finally:
+        signal.signal(signal.SIGINT, old)
