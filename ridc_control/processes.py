@@ -40,6 +40,14 @@ def die_with_parent(sig=signal.SIGTERM):
     return partial(set_parent_death_signal, sig)
 
 
+def _node_child_setup():
+    """NodeProcess's ``preexec_fn``: SIGINT back to its default action (a shell starts a
+    background job with SIGINT ignored, and its children inherit that: the stop's first,
+    gentlest signal would be lost on them), and SIGTERM when the launcher dies."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    set_parent_death_signal(signal.SIGTERM)
+
+
 class StopSignals:
     """A ``with`` block in which :data:`STOP_SIGNALS` only set a flag (the caller's loops look
     at :attr:`signum` and stop in order); the previous handlers come back on exit."""
@@ -76,7 +84,7 @@ class NodeProcess:
         self.log = open(log_path, "wb")
         self.popen = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, start_new_session=True,
-                                      preexec_fn=die_with_parent(signal.SIGTERM))
+                                      preexec_fn=_node_child_setup)
 
     def tail(self, lines=15):
         """The last ``lines`` lines of its log, indented, for an error message."""

@@ -3,6 +3,7 @@ localhost-only discovery (the project's network rule)."""
 import itertools
 import os
 import re
+import signal
 import sys
 from pathlib import Path
 
@@ -170,3 +171,11 @@ def pytest_terminal_summary(terminalreporter):
                               "machine other runs may have made some):")
         for path in _LEFTOVERS:
             terminalreporter.line(f"  {path}")
+
+
+def pytest_configure(config):
+    """A test run started as a shell's background job inherits SIGINT ignored, and so would
+    every program a test starts: the Ctrl-C tests would then test nothing. The run takes Python's
+    own handler, as from a terminal (tests of an ignored SIGINT set it themselves)."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -239,10 +239,18 @@ def test_stop_signals_only_set_a_flag_inside_the_block():
     assert signal.getsignal(signal.SIGHUP) is before
 
 
-def test_a_node_process_logs_and_stops_by_sigint(tmp_path):
+@pytest.mark.parametrize("launcher_sigint", ["default", "ignored"])
+def test_a_node_process_logs_and_stops_by_sigint(tmp_path, launcher_sigint):
+    # "ignored": a launcher started as a shell's background job, whose SIGINT is ignored (and
+    # would be in its children, but for NodeProcess)
     code = "import sys, time; print('up', flush=True); time.sleep(60)"
-    p = NodeProcess("n", "python", [sys.executable, "-c", code], dict(os.environ),
-                    tmp_path / "n.log")
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN if launcher_sigint == "ignored"
+                        else signal.default_int_handler)
+    try:
+        p = NodeProcess("n", "python", [sys.executable, "-c", code], dict(os.environ),
+                        tmp_path / "n.log")
+    finally:
+        signal.signal(signal.SIGINT, old)
     end = time.monotonic() + 30.0   # started and printed, however loaded the machine
     while "up" not in p.tail() and time.monotonic() < end:
         time.sleep(0.05)
