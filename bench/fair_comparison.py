@@ -21,8 +21,9 @@ Each directory is one seed of the same spec (``ridc-tune config/tuning/fair_real
 * ffc against fbc in the tuning objective (penalties included) with a paired bootstrap interval.
 
 ``--tracked N``: re-runs the first N held-out arms of each directory with the tracked designs
-``config/tuning/fair_real_best/seed<S>/<law>.yaml`` (``seed<S>_<T>`` for a study resumed to T
-trials; under the spec's ``uncertainty.set``) and says whether their rows equal the
+``config/tuning/fair_real_best/seed<S>/<law>.yaml`` (``seed<S>_<M>arms`` for M training arms
+per trial, ``_<T>`` added for a study resumed to T trials; under the spec's
+``uncertainty.set``) and says whether their rows equal the
 directory's, bit for bit.
 """
 
@@ -251,9 +252,10 @@ def check_tracked(run, n, spec_file="config/tuning/fair_real.yaml"):
     from ridc_control.tune_spec import load_tune_spec
 
     doc = json.loads((Path(run) / "summary.json").read_text())["spec"]
-    seed, trials = doc["seed"], doc["trials"]
+    seed, trials, samples = doc["seed"], doc["trials"], doc["samples"]
     spec = load_tune_spec(spec_file, seed=seed)
-    folder = f"seed{seed}" if trials == spec.trials else f"seed{seed}_{trials}"
+    folder = (f"seed{seed}" + ("" if samples == spec.samples else f"_{samples}arms")
+              + ("" if trials == spec.trials else f"_{trials}"))
     hs = heldout_spec(spec, LAWS)
     arms = draw_samples(hs)[:n]
     rows, _ = load_runs(Path(run) / "heldout" / "runs.csv")
