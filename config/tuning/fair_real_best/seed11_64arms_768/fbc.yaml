@@ -1,0 +1,55 @@
+# ridc-tune fair_real.yaml: law fbc, best of 768 trials x 64 arms, seed 11 (trial 746, objective 0.162993);
+# the study scenario with the tuned controller values.
+plant:
+  ros__parameters:
+    scenario: study
+    arm: {m1: 2.74, m2: 2.01, r1: 0.115, r2: 0.13, g: 9.81}
+    friction:
+      coulomb: [4.0, 4.0]
+      viscous: [0.5, 0.5]
+      sign: tanh
+      v_scale: 0.001
+    disturbance:
+      amplitude: [1.0, 1.0]
+    torque_limit: [20.0, 20.0]
+    initial:
+      q: [4.0, 4.0]
+      qd: [0.0, 0.0]
+    integrator: moreau
+    substeps: 2
+    dt: 0.001
+controller:
+  ros__parameters:
+    law: fbc
+    dt: 0.001
+    nominal: {m1: 1.9, m2: 1.2, r1: 0.08, r2: 0.1, g: 9.81}
+    kp: [144.02616619775705, 144.02616619775705]
+    kv: [16.290777968404395, 16.290777968404395]
+    hinf:
+      q: [17478.74065502395, 17478.74065502395, 1.0048653523594904, 1.0048653523594904]
+      r: [0.002545285615226952, 0.002545285615226952]
+      rho2: 3.199381936002341
+    fuzzy:
+      centres: [-1.0, -0.5, 0.0, 0.5, 1.0]
+      sigma: 0.2124
+      input_scale: [0.8610098284621323, 4.694303800199411, 0.8610098284621323, 4.694303800199411]
+    adaptation: {lambda: 1.4983102464400235, l: 223.86983347570592, eps_f: 3.079831105695772}
+trajectory:
+  ros__parameters:
+    trajectory: sine
+    dt: 0.001
+    sine:
+      amplitude: [1.0, 1.0]
+      omega: [1.0, 1.0]
+      phase: [0.0, 1.5707963267948966]
+      offset: [0.0, 0.0]
+    circle:
+      center: [0.12, 0.08]
+      radius: 0.05
+      omega: 1.0
+      link_lengths: [0.115, 0.13]
+      elbow: 1.0
+    quintic:
+      start: [0.0, 0.0]
+      goal: [1.0, -1.0]
+      move_time: 5.0
