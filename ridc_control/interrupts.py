@@ -48,11 +48,12 @@ def checkpoint() -> None:
 
 @contextmanager
 def ctrl_c_never_lost():
-    """For a tool's ``main``: SIGINT raises KeyboardInterrupt as Python's own handler does and is
-    remembered for :func:`checkpoint`. Off the main thread (no signal handling there) it
-    changes nothing, and so it does where SIGINT is not Python's own handler (ignored, as in a
-    job that a shell started in the background, or a handler of the caller's). The previous
-    handler is restored on exit."""
+    """For a tool's ``main`` (a ``with`` block, or ``@ctrl_c_never_lost()`` on it): SIGINT
+    raises KeyboardInterrupt as Python's own handler does and is remembered for
+    :func:`checkpoint`. Off the main thread (no signal handling there) it changes nothing, and
+    so it does where SIGINT is not Python's own handler (ignored, as in a job that a shell
+    started in the background, or a handler of the caller's). The previous handler is restored
+    on exit."""
     if not _in_main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
         yield
         return
@@ -81,16 +82,12 @@ def deferred():
         yield
         return
     _STATE["deferred"] += 1
-    raised = False
     try:
         yield
-    except BaseException:
-        raised = True
-        raise
     finally:
         _STATE["deferred"] -= 1
         if own:
             signal.signal(signal.SIGINT, signal.default_int_handler)
             hit, _STATE["hit"] = _STATE["hit"], False
-            if hit and not raised:
-                raise KeyboardInterrupt
+    if own and hit:   # reached only when the block ended without an exception
+        raise KeyboardInterrupt

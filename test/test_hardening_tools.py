@@ -199,10 +199,9 @@ def test_sweep_and_tuning_check_the_base_scenario(tmp_path, capsys):
 # --- 13. Ctrl-C in ridc-tune ------------------------------------------------------------------
 
 def _wait_for_a_trial(db, timeout=300.0):
-    """Poll the optuna storage ``db`` (sqlite) until it holds a completed trial, so that the
-    kernels are compiled: a first trial may still be compiling them in a fresh clone, and the
-    interrupt waits for that to return (the likely cause of a 60 s timeout seen once under
-    load); fail after ``timeout``."""
+    """Poll the optuna storage ``db`` (sqlite) until it holds a completed trial (the interrupt
+    then comes while trials are stored: where Python once dropped one, see
+    ridc_control/interrupts.py); fail after ``timeout``."""
     import sqlite3
     end = time.monotonic() + timeout
     while True:

@@ -77,7 +77,7 @@ KNOWN_TYPES = dict(RECORDED)   # topic -> message type of what it records by def
 DEFAULT_TOPICS = list(KNOWN_TYPES)
 # published latched (transient local): subscribed so, to get what was published before
 LATCHED_TOPICS = (TOPICS["robot_description"],)
-_CLOCK = struct.Struct("<iI").unpack_from
+_STAMP = struct.Struct("<iI").unpack_from   # builtin_interfaces/Time: int32 sec, uint32 nanosec
 # SCHED_FIFO priority: below the controller and the plant (50) and the trajectory (45)
 RT_PRIORITY = schema_default("recorder", "rt.priority")
 _MAX_BATCH = 50_000   # messages per poll, so that one poll never starves the executor
@@ -133,6 +133,15 @@ class _Entry:
         self.resubscribe = ""          # why the subscription must be made again, if it must
         self.warned_type = False
         self.latched = False
+
+
+def _first_stamp_ns(data, otherwise):
+    """The Time that opens a serialized message (a header's stamp, a Clock's clock) [ns], right
+    after the CDR encapsulation; ``otherwise`` when ``data`` is not little-endian CDR."""
+    if len(data) < 12 or data[1] != 1:
+        return otherwise
+    sec, nsec = _STAMP(data, 4)
+    return sec * 1_000_000_000 + nsec
 
 
 class Recorder(Node):
@@ -392,9 +401,8 @@ class Recorder(Node):
             self._sim_ns = self.get_clock().now().nanoseconds
         for recv, _n, entry, data, src, seq in batch:
             if sim:
-                if entry.topic == self._clock_topic and len(data) >= 12 and data[1] == 1:
-                    sec, nsec = _CLOCK(data, 4)
-                    self._sim_ns = sec * 1_000_000_000 + nsec
+                if entry.topic == self._clock_topic:
+                    self._sim_ns = _first_stamp_ns(data, self._sim_ns)
                 log_time = self._sim_ns
             else:
                 log_time = recv
@@ -418,10 +426,8 @@ class Recorder(Node):
         """Say on plant/collected how far the joint states are recorded (a lockstep plant
         runs no further ahead of its collectors than its window): the stamp of the last one of
         this poll, read once per poll."""
-        data = self._js_last
-        if data is not None and len(data) >= 12 and data[1] == 1:   # little-endian CDR
-            sec, nsec = _CLOCK(data, 4)   # the header's stamp, after the CDR header
-            self._collected.say(sec * 1_000_000_000 + nsec)
+        if self._js_last is not None:
+            self._collected.say(_first_stamp_ns(self._js_last, None))
 
     def _on_description(self, data, log_time):
         """A robot_description (std_msgs/String): /tf_static now, /tf from the joint states on."""

@@ -12,6 +12,8 @@ from __future__ import annotations
 import sys
 import time
 
+from ..nodes.base_node import stamp_ns
+from ..nodes.collected_pub import CollectedPublisher
 from ..run_record import SampleLog
 from ..runplan import LAUNCHER_NODE, ExperimentError
 from .services import call_service
@@ -22,8 +24,7 @@ LAUNCHER_RT_PRIORITY = 30   # realtime mode: SCHED_FIFO priority of the launcher
 
 
 def _stamp_ns(msg) -> int:
-    st = msg.header.stamp
-    return st.sec * 1_000_000_000 + st.nanosec
+    return stamp_ns(msg.header.stamp)
 
 
 class LauncherNode:
@@ -99,7 +100,6 @@ class LauncherNode:
             # acknowledgements when it collects, and those of the others (a recorder)
             hot.append(sub(TimeReference, TOPICS["collected"], self._on_collected, 100))
             if collect:
-                from ..nodes.collected_pub import CollectedPublisher
                 self.acknowledger = CollectedPublisher(self.node)
         return HotLoop(self.node, hot)
 
@@ -125,7 +125,6 @@ class LauncherNode:
         self.desired.append(_stamp_ns(msg), pt.positions, pt.velocities)
 
     def _on_collected(self, msg):
-        from ..nodes.base_node import stamp_ns
         ns = stamp_ns(msg.time_ref)
         if ns > self.collected.get(msg.source, -1):
             self.collected[msg.source] = ns

@@ -74,12 +74,8 @@ def _report(path, plot):
     return 0
 
 
+@interrupts.ctrl_c_never_lost()   # a Ctrl-C that Python drops is raised at the next task
 def main(argv=None):
-    with interrupts.ctrl_c_never_lost():   # a Ctrl-C that Python drops is raised at the next task
-        return _main(argv)
-
-
-def _main(argv):
     args = build_parser().parse_args(argv)
     if args.report:
         return _report(args.report, not args.no_plot)

@@ -237,12 +237,8 @@ def _run(args, spec, out, executor):
     return report
 
 
+@interrupts.ctrl_c_never_lost()   # a Ctrl-C that Python drops is raised at the next task
 def main(argv=None):
-    with interrupts.ctrl_c_never_lost():   # a Ctrl-C that Python drops is raised at the next task
-        return _main(argv)
-
-
-def _main(argv):
     args = build_parser().parse_args(argv)
     executor = None
     interrupted = False
