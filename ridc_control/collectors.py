@@ -8,14 +8,24 @@ loaded machine, one falls behind, and a reliable writer that keeps the last N sa
 its heartbeat, every 3 s by default, which is no pace for a loop of thousands of steps a second.
 
 So the collectors say themselves how far they are: each publishes, on ``plant/collected``, the
-stamp of the last joint state it has taken, and the plant does not publish step k while a
-collector it was told to wait for (``plant.collectors``) has taken none after step
-``k - collect_window``. With the window below the writers' history, no collected sample is
-ever dropped, and the run's arithmetic is unchanged (only its pace).
+last step it has taken of every stream of the run it keeps (:data:`PACED_STREAMS`: the joint
+states, the desired state, the true state; the oldest of their last stamps), and the plant
+does not publish step k while a collector it was told to wait for (``plant.collectors``) has
+taken none after step ``k - collect_window``. With the window below the writers' history, no
+collected sample is ever dropped, and the run's arithmetic is unchanged (only its pace).
+
+The desired state is in the acknowledgement as well as the joint states: the trajectory node is
+another process, and under load its last sample can reach a collector well after the plant's
+last state. A collector that said "taken" for the joint states alone let the run end without it
+(CI: a launcher that drained for 0.2 s after the last joint state kept 10000 of 10001).
 """
 from __future__ import annotations
 
-__all__ = ["parse_collectors", "CollectorWatermarks"]
+__all__ = ["parse_collectors", "CollectorWatermarks", "TakenStamps", "PACED_STREAMS"]
+
+# the streams of a lockstep run a collector keeps and acknowledges (keys of topics.TOPICS): a
+# step is taken when the last of them has arrived (the true state: where the plant publishes it)
+PACED_STREAMS = ("joint_states", "desired", "true_state")
 
 
 def parse_collectors(text: str) -> tuple:
@@ -63,3 +73,21 @@ class CollectorWatermarks:
         """Each collector and its last step, for an error message."""
         return ", ".join(f"{name} at step {step}" if step >= 0 else f"{name} (nothing yet)"
                          for name, step in self.taken.items())
+
+
+class TakenStamps:
+    """A collector's side: the last stamp [ns] it has taken of each stream, and :meth:`taken`,
+    the oldest of them: the step every stream it has seen has reached. A stream counts from its
+    first sample on (the true state exists only where the plant's sensor is not ideal)."""
+
+    def __init__(self):
+        self.last = {}   # {stream: its last stamp [ns]}
+
+    def note(self, stream, ns: int):
+        """``stream``'s sample stamped ``ns`` [ns] is taken (an older one changes nothing)."""
+        if ns > self.last.get(stream, -1):
+            self.last[stream] = ns
+
+    def taken(self):
+        """The stamp [ns] all streams seen have reached, or None before the first sample."""
+        return min(self.last.values()) if self.last else None

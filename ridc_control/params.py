@@ -227,9 +227,10 @@ def _plant_run():
         p("wait_report_period", 3.0, "seconds between the messages that say what a waiting plant "
           "waits for", "s", low=0.1, high=1e4),
         p("collectors", "", "lockstep: comma-separated names of the nodes that collect the run "
-          "(a recorder, a launcher) and acknowledge on plant/collected the last joint state "
-          "taken: the plant runs at most collect_window steps ahead of the slowest, so that "
-          "none loses samples however starved of CPU; empty = none", launcher=""),
+          "(a recorder, a launcher) and acknowledge on plant/collected the last step taken (its "
+          "joint, desired and true states): the plant runs at most collect_window steps "
+          "ahead of the slowest, so that none loses samples however starved of CPU; "
+          "empty = none", launcher=""),
         p("collect_window", 500, "lockstep: steps the plant may run ahead of its slowest "
           "collector (below the writers' history of 1000 samples, which holds the steps not "
           "yet taken)", low=1, high=900),

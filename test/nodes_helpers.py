@@ -355,6 +355,17 @@ class RosClient:
         from std_srvs.srv import Trigger
         return self.call(Trigger, name, Trigger.Request(), timeout, may_resend)
 
+    def writers_matched(self, need) -> bool:
+        """Whether each suite node's publishers have matched the readers ``need`` asks for,
+        ``{node: {topic: count}}``, as the node reports them on ``~/ready`` (DDS-level matches
+        of its writers: what the launcher checks before its plant/start)."""
+        for node, topics in need.items():
+            answer = self.trigger(f"/{node}/ready").message
+            counts = dict(item.split("=") for item in answer.split() if "=" in item)
+            if any(int(counts.get(topic, 0)) < k for topic, k in topics.items()):
+                return False
+        return True
+
     def set_parameters(self, node, values: dict):
         """/<node>/set_parameters with one rcl_interfaces/Parameter per entry, as ``ros2 param
         set`` sends it (the value's Python type picks the parameter type). Returns the results."""

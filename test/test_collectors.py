@@ -1,11 +1,12 @@
 """ridc_control.collectors: the lockstep plant's pace set by the nodes that collect its run
 (the node-level hold, release and timeout: test_nodes; a stopped collector losing nothing:
-test_nodes' stalled-collector tests)."""
+test_nodes' stalled-collector tests; what the recorder and the launcher's node acknowledge:
+test_collector_acks)."""
 from __future__ import annotations
 
 import pytest
 
-from ridc_control.collectors import CollectorWatermarks, parse_collectors
+from ridc_control.collectors import CollectorWatermarks, TakenStamps, parse_collectors
 
 DT_NS = 1_000_000
 
@@ -54,3 +55,18 @@ def test_the_end_of_a_run_waits_for_its_last_step():
     assert marks.have_taken(1000)
     assert marks.describe() == "a at step 1000, b at step 1000"
     assert CollectorWatermarks(("c",), 1, DT_NS).describe() == "c (nothing yet)"
+
+
+def test_a_step_is_taken_when_every_stream_seen_has_reached_it():
+    taken = TakenStamps()
+    assert taken.taken() is None
+    taken.note("joint_states", 5 * DT_NS)
+    assert taken.taken() == 5 * DT_NS        # the only stream seen so far
+    taken.note("desired", 4 * DT_NS)          # the trajectory node's sample of step 4 came late
+    assert taken.taken() == 4 * DT_NS
+    taken.note("desired", 6 * DT_NS)          # it runs a step ahead of the plant
+    assert taken.taken() == 5 * DT_NS
+    taken.note("joint_states", 3 * DT_NS)     # a republished older state moves nothing back
+    assert taken.taken() == 5 * DT_NS
+    taken.note("true_state", 2 * DT_NS)       # a stream that starts late counts from then on
+    assert taken.taken() == 2 * DT_NS

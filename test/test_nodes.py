@@ -221,6 +221,15 @@ class LockstepSuite:
                             and ros.node.count_publishers("/controller/internals") >= 1,
                             60.0, self.nodes.values())
         assert ok, "the three nodes did not come up:\n" + self.logs()
+        # The plant's ~/start checks only its own readers. A command published before the
+        # controller's writer has matched the plant's reader is lost (volatile), and the plant
+        # then waits for it while the controller ignores the republished state of a step it has
+        # answered (the stamp tells it apart; a resent command could not be): so, as the
+        # launcher does, start once the loop's writers have matched their readers.
+        need = {"controller": {"/effort_controller/commands": 1},
+                "trajectory": {"/desired_state": 2}}   # the controller and this test
+        ok = ros.spin_until(lambda: ros.writers_matched(need), 60.0, self.nodes.values())
+        assert ok, "the loop's writers did not match their readers:\n" + self.logs()
         self.step = 0
 
     def logs(self):

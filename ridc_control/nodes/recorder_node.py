@@ -58,6 +58,7 @@ from rclpy.time import Time
 
 from ..bag import BagError, BagWriteError, BagWriter, MsgDefError, load_bag
 from ..bag.tf import TfRecorder
+from ..collectors import PACED_STREAMS, TakenStamps
 from ..kinematics import KinematicsError
 from ..params import default as schema_default
 from ..params import spec as schema_spec
@@ -120,7 +121,7 @@ def parse_metadata_json(text: str) -> dict:
 
 class _Entry:
     __slots__ = ("topic", "type", "cls", "sub", "channel", "record", "last_seq", "gaps",
-                 "publishers", "best_effort", "resubscribe", "warned_type", "latched")
+                 "publishers", "best_effort", "resubscribe", "warned_type", "latched", "paced")
 
     def __init__(self, topic, type_name, cls, record):
         self.topic, self.type, self.cls, self.record = topic, type_name, cls, record
@@ -128,6 +129,7 @@ class _Entry:
         self.channel = None
         self.last_seq = None
         self.gaps = 0
+        self.paced = None              # its stream of PACED_STREAMS, if it is one
         self.publishers = 0
         self.best_effort = False
         self.resubscribe = ""          # why the subscription must be made again, if it must
@@ -182,6 +184,7 @@ class Recorder(Node):
             known = {self.resolve_topic_name(t): ty for t, ty in KNOWN_TYPES.items()}
             self._latched = {self.resolve_topic_name(t) for t in LATCHED_TOPICS}
             self._js_topic = self.resolve_topic_name(TOPICS["joint_states"])
+            self._paced = {self.resolve_topic_name(TOPICS[k]): k for k in PACED_STREAMS}
             self._description_topic = self.resolve_topic_name(TOPICS["robot_description"])
         except Exception as exc:  # rclpy's InvalidTopicNameException and the like
             raise RecorderError(f"invalid topic name in {list(topics)}: {exc}") from exc
@@ -221,8 +224,10 @@ class Recorder(Node):
             for sub in list(self.subscriptions):
                 if sub.topic_name == self._clock_topic and sub.callback_group is not self._group:
                     self.destroy_subscription(sub)
-        # a lockstep plant's pace (ridc_control.collectors): the last joint state written
-        self._js_last = None
+        # a lockstep plant's pace (ridc_control.collectors): the last message written of each
+        # paced stream, its stamp read once per poll
+        self._paced_last = {}
+        self._taken = TakenStamps()
         self._collected = CollectedPublisher(self)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -266,6 +271,7 @@ class Recorder(Node):
         cls = message_class(type_name)
         entry = _Entry(topic, type_name, cls, record)
         entry.latched = topic in self._latched
+        entry.paced = self._paced.get(topic) if record else None
         self._entries[topic] = entry
         self._subscribe(entry)
 
@@ -415,19 +421,23 @@ class Recorder(Node):
                     entry.gaps += seq - entry.last_seq - 1
                 entry.last_seq = seq
             write(entry.channel, data, log_time, src, seq or 0)
+            if entry.paced is not None:
+                self._paced_last[entry.paced] = data
             if entry.topic == self._js_topic:
-                self._js_last = data
                 if self._tf is not None:
                     self._tf_pending.append((data, log_time, src))
             elif entry.topic == self._description_topic:
                 self._on_description(data, log_time)
 
     def _acknowledge(self):
-        """Say on plant/collected how far the joint states are recorded (a lockstep plant
-        runs no further ahead of its collectors than its window): the stamp of the last one of
-        this poll, read once per poll."""
-        if self._js_last is not None:
-            self._collected.say(_first_stamp_ns(self._js_last, None))
+        """Say on plant/collected how far the run's steps are recorded (a lockstep plant runs no
+        further ahead of its collectors than its window): the oldest of the last stamps of the
+        paced streams (joint, desired and true states), read once per poll."""
+        for stream, data in self._paced_last.items():
+            ns = _first_stamp_ns(data, None)
+            if ns is not None:
+                self._taken.note(stream, ns)
+        self._collected.say(self._taken.taken())
 
     def _on_description(self, data, log_time):
         """A robot_description (std_msgs/String): /tf_static now, /tf from the joint states on."""

@@ -1,8 +1,9 @@
 """The launcher's own ROS node (``/ridc_experiment`` in the suite's namespace): it follows the
 plant's status, calls the nodes' services (``~/ready``, ``plant/start``, parameters) and, when
 no recorder runs, collects the samples the metrics need. A lockstep plant is paced by its
-collector (:mod:`ridc_control.collectors`): this node acknowledges the joint states it has taken
-when it collects them, and reads the recorder's acknowledgements when one does.
+collector (:mod:`ridc_control.collectors`): this node acknowledges the steps it has taken (the
+joint, desired and true states of each) when it collects them, and reads the recorder's
+acknowledgements when one does.
 
 It is not a node the suite needs: ``ridc-experiment`` (:mod:`.launcher`) starts it next to the
 suite's processes and closes it when the run ends.
@@ -12,6 +13,7 @@ from __future__ import annotations
 import sys
 import time
 
+from ..collectors import TakenStamps
 from ..nodes.base_node import stamp_ns
 from ..nodes.collected_pub import CollectedPublisher
 from ..run_record import SampleLog
@@ -59,7 +61,7 @@ class LauncherNode:
         self.true_states = SampleLog()
         self.internals_fields = None
         self.first_state_wall = self.last_state_wall = None
-        self.last_state_ns = None   # stamp of the last joint state taken [ns]
+        self.taken = TakenStamps()  # the last stamp taken of each lockstep stream collected
         self.collected = {}         # {collector: the last stamp it acknowledged [ns]}
         self.acknowledger = None    # nodes.collected_pub.CollectedPublisher, when collecting
         self.loop = self._subscribe(mode, collect)
@@ -114,15 +116,20 @@ class LauncherNode:
         if self.first_state_wall is None:
             self.first_state_wall = now
         self.last_state_wall = now
-        self.last_state_ns = ns = _stamp_ns(msg)
+        ns = _stamp_ns(msg)
+        self.taken.note("joint_states", ns)
         self.states.append(ns, msg.position, msg.velocity, msg.effort)
 
     def _on_true_state(self, msg):
-        self.true_states.append(_stamp_ns(msg), msg.position, msg.velocity, msg.effort)
+        ns = _stamp_ns(msg)
+        self.taken.note("true_state", ns)
+        self.true_states.append(ns, msg.position, msg.velocity, msg.effort)
 
     def _on_desired(self, msg):
         pt = msg.points[0]
-        self.desired.append(_stamp_ns(msg), pt.positions, pt.velocities)
+        ns = _stamp_ns(msg)
+        self.taken.note("desired", ns)
+        self.desired.append(ns, pt.positions, pt.velocities)
 
     def _on_collected(self, msg):
         ns = stamp_ns(msg.time_ref)
@@ -131,12 +138,12 @@ class LauncherNode:
 
     def wait_collected(self, collector, stamp_ns, timeout=60.0) -> bool:
         """Handle samples until ``collector`` (this launcher's name: its own samples) has taken
-        the joint state stamped ``stamp_ns`` (a lockstep run's last), at most ``timeout`` [s];
-        whether it has."""
+        the step stamped ``stamp_ns`` (a lockstep run's last) of every stream it keeps, at most
+        ``timeout`` [s]; whether it has."""
         own = collector == self.node.get_name()
         end = time.monotonic() + timeout
         while True:
-            taken = self.last_state_ns if own else self.collected.get(collector)
+            taken = self.taken.taken() if own else self.collected.get(collector)
             if taken is not None and taken >= stamp_ns:
                 return True
             if time.monotonic() > end:
@@ -154,8 +161,8 @@ class LauncherNode:
         of samples handled."""
         time.sleep(seconds)
         handled = self.loop.spin_once(0)
-        if self.acknowledger is not None:   # how far this launcher has taken the joint states
-            self.acknowledger.say(self.last_state_ns)
+        if self.acknowledger is not None:   # how far this launcher has taken the run's steps
+            self.acknowledger.say(self.taken.taken())
         return handled
 
     def spin_once(self, timeout):
