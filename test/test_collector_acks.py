@@ -68,13 +68,17 @@ class Feeder:
     def _delivered(self, pub):
         assert pub.wait_for_all_acked(self.rclpy.duration.Duration(seconds=20))
 
-    def last_ack(self, source, settle=0.3):
-        """The steps acknowledged by ``source`` after ``settle`` s of spinning."""
-        end = time.monotonic() + settle
-        while time.monotonic() < end:
+    def acks_of(self, source, until, timeout=20.0):
+        """The steps acknowledged by ``source``, once ``until(steps)`` holds (or after
+        ``timeout`` s: a collector says each new step once, so what has arrived says when its
+        latest word is here, however slow the delivery)."""
+        def steps():
+            return [round((m.time_ref.sec * 10**9 + m.time_ref.nanosec) / MS)
+                    for m in self.acks if m.source == source]
+        end = time.monotonic() + timeout
+        while not until(steps()) and time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.02)
-        return [round((m.time_ref.sec * 10**9 + m.time_ref.nanosec) / MS)
-                for m in self.acks if m.source == source]
+        return steps()
 
     def close(self):
         self.executor.shutdown(timeout_sec=1.0)
@@ -106,13 +110,13 @@ def test_the_recorder_acknowledges_a_step_once_its_desired_state_is_written(
             for k in range(5):      # ... and the trajectory node's samples of steps 0..4 only
                 feed.desired(k)
             rec.poll()              # by hand: the recorder's poll timer is not spun here
-            acks = feed.last_ack("recorder")
-            assert acks and acks[-1] == 4, f"acknowledged {acks}: step 5 lacks its desired state"
+            acks = feed.acks_of("recorder", lambda a: len(a) >= 1)
+            assert acks == [4], f"acknowledged {acks}: step 5 lacks its desired state"
             feed.desired(5)
             feed.desired(6)         # the trajectory node is a step ahead
             rec.poll()
-            acks = feed.last_ack("recorder")
-            assert acks[-1] == 5, f"acknowledged {acks} once step 5's desired state was written"
+            acks = feed.acks_of("recorder", lambda a: len(a) >= 2)
+            assert acks == [4, 5], f"acknowledged {acks} once step 5's desired state was written"
         finally:
             feed.close()
             rec.close()
@@ -135,15 +139,15 @@ def test_the_launcher_waits_for_the_last_desired_state_and_acknowledges_it(ros_e
                 feed.state(k)
             for k in range(10):     # ... and the trajectory node's sample of it has not
                 feed.desired(k)
-            assert not launcher.wait_collected("ridc_experiment", 10 * MS, timeout=0.5), (
+            assert not launcher.wait_collected("ridc_experiment", 10 * MS, timeout=2.0), (
                 "the launcher called the run collected without the last desired state")
-            acks = feed.last_ack("ridc_experiment")
-            assert acks and acks[-1] == 9, f"acknowledged {acks}: step 10 lacks its desired state"
+            assert launcher.taken.taken() == 9 * MS, launcher.taken.last
             feed.desired(10)
             assert launcher.wait_collected("ridc_experiment", 10 * MS, timeout=10.0)
             launcher.spin(0.02)     # its acknowledgement is said once per spin
-            acks = feed.last_ack("ridc_experiment")
-            assert acks[-1] == 10, acks
+            acks = feed.acks_of("ridc_experiment", lambda a: 10 in a)
+            assert acks and acks[-1] == 10 and 9 in acks and max(acks[:-1]) <= 9, (
+                f"acknowledged {acks}: step 10 before its desired state")
             assert len(launcher.desired) == 11 and len(launcher.states) == 11
         finally:
             feed.close()
