@@ -1,0 +1,55 @@
+# ridc-tune fair_real.yaml: law idc, best of 192 trials x 256 arms, seed 13 (trial 105, objective 0.538595);
+# the study scenario with the tuned controller values.
+plant:
+  ros__parameters:
+    scenario: study
+    arm: {m1: 2.74, m2: 2.01, r1: 0.115, r2: 0.13, g: 9.81}
+    friction:
+      coulomb: [4.0, 4.0]
+      viscous: [0.5, 0.5]
+      sign: tanh
+      v_scale: 0.001
+    disturbance:
+      amplitude: [1.0, 1.0]
+    torque_limit: [20.0, 20.0]
+    initial:
+      q: [4.0, 4.0]
+      qd: [0.0, 0.0]
+    integrator: moreau
+    substeps: 2
+    dt: 0.001
+controller:
+  ros__parameters:
+    law: idc
+    dt: 0.001
+    nominal: {m1: 1.9, m2: 1.2, r1: 0.08, r2: 0.1, g: 9.81}
+    kp: [399.5383575914259, 399.5383575914259]
+    kv: [24.067050543536915, 24.067050543536915]
+    hinf:
+      q: [100000.0, 100000.0, 100.0, 100.0]
+      r: [0.0005, 0.0005]
+      rho2: 1.0
+    fuzzy:
+      centres: [-1.0, -0.5, 0.0, 0.5, 1.0]
+      sigma: 0.2124
+      input_scale: [1.0, 1.0, 1.0, 1.0]
+    adaptation: {lambda: 1.0, l: 30000.0, eps_f: 1000.0}
+trajectory:
+  ros__parameters:
+    trajectory: sine
+    dt: 0.001
+    sine:
+      amplitude: [1.0, 1.0]
+      omega: [1.0, 1.0]
+      phase: [0.0, 1.5707963267948966]
+      offset: [0.0, 0.0]
+    circle:
+      center: [0.12, 0.08]
+      radius: 0.05
+      omega: 1.0
+      link_lengths: [0.115, 0.13]
+      elbow: 1.0
+    quintic:
+      start: [0.0, 0.0]
+      goal: [1.0, -1.0]
+      move_time: 5.0
