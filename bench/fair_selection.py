@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from ridc_control.executor import Executor  # noqa: E402
 from ridc_control.sweep import draw_samples, run_chunk  # noqa: E402
-from ridc_control.tune import (base_params, candidate_params, storage_url,  # noqa: E402
+from ridc_control.tune import (candidate_params, reference_rows, storage_url,  # noqa: E402
                                trial_objective)
 from ridc_control.tune_heldout import heldout_configs, heldout_objective, run_heldout  # noqa: E402
 from ridc_control.tune_spec import load_tune_spec  # noqa: E402
@@ -56,16 +56,16 @@ def select(run, top, n_val, val_seed, executor, spec_file):
         raise SystemExit(f"fair_selection.py: validation seed {seed} is the training or the "
                          "held-out seed")
     arms = draw_samples(replace(spec.train, samples=n_val, seed=seed))
-    tasks = [("idc", base_params(spec, "idc"), arms, spec.duration)]   # the chatter reference
-    owners = []
+    refs = reference_rows(spec, arms, executor)   # the chatter reference (not cached: no out)
+    tasks, owners = [], []
     for law in spec.laws:
         for t in top_trials(run, law, top):
             tasks.append((law, candidate_params(spec, law, t.params), arms, spec.duration))
             owners.append((law, t))
     outs = executor.map(run_chunk, tasks)
     table, kept = {}, {}
-    for (law, t), rows in zip(owners, outs[1:]):
-        value, attrs = trial_objective(rows, spec.objective, outs[0])
+    for (law, t), rows in zip(owners, outs):
+        value, attrs = trial_objective(rows, spec.objective, refs)
         table.setdefault(law, []).append((t, t.value, value, attrs["chattering_arms"]))
     for law, cands in table.items():
         kept[law] = min(cands, key=lambda c: (c[2], c[1], c[0].number))[0]

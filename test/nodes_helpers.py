@@ -359,10 +359,10 @@ class RosClient:
         """Whether each suite node's publishers have matched the readers ``need`` asks for,
         ``{node: {topic: count}}``, as the node reports them on ``~/ready`` (DDS-level matches
         of its writers: what the launcher checks before its plant/start)."""
+        from ridc_control.nodes.base_node import ready_counts
         for node, topics in need.items():
-            answer = self.trigger(f"/{node}/ready").message
-            counts = dict(item.split("=") for item in answer.split() if "=" in item)
-            if any(int(counts.get(topic, 0)) < k for topic, k in topics.items()):
+            counts = ready_counts(self.trigger(f"/{node}/ready").message)
+            if any(counts.get(topic, 0) < k for topic, k in topics.items()):
                 return False
         return True
 

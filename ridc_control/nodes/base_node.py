@@ -23,7 +23,7 @@ from .lifecycle import ignore_stop_signals, install_stop_handlers, watch_launche
 from .loops import HotLoop
 
 __all__ = ["descriptor", "SuiteNode", "NodeFailure", "run_node", "stamp_ns", "ns_to_stamp",
-           "RELIABLE_1K", "LATCHED", "TOPICS"]
+           "ready_counts", "RELIABLE_1K", "LATCHED", "TOPICS"]
 
 # Reliable and deep enough that a recorder or a slow reader loses nothing of a 1 kHz stream.
 RELIABLE_1K = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -64,6 +64,13 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 def stamp_ns(stamp) -> int:
     """builtin_interfaces/Time -> integer nanoseconds."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def ready_counts(answer: str) -> dict:
+    """A ``~/ready`` answer (``topic=count`` pairs separated by spaces, see
+    ``SuiteNode._on_ready``) as ``{topic: matched readers}``; malformed items are skipped."""
+    pairs = (item.partition("=") for item in answer.split())
+    return {topic: int(count) for topic, _, count in pairs if count.isdigit()}
 
 
 def ns_to_stamp(ns: int, msg_stamp):

@@ -8,6 +8,7 @@ from rclpy.node import NodeNameNonExistentError
 from std_srvs.srv import Trigger
 
 from ..topics import TOPICS
+from .base_node import ready_counts
 from .start_gate import LoopGraph, readers_phrase
 
 __all__ = ["LoopGraphReader"]
@@ -108,12 +109,11 @@ class LoopGraphReader:
         """The phrases for the topics of a ``~/ready`` answer (``topic=count ...``) whose
         readers are not all matched."""
         out = []
-        for item in answer.split():
-            topic, _, count = item.partition("=")
-            if topic in topics and count.isdigit():
+        for topic, count in ready_counts(answer).items():
+            if topic in topics:
                 want = len(self.node.get_subscriptions_info_by_topic(topic))
-                if int(count) < want:
-                    out.append(readers_phrase(topic, int(count), want, owner))
+                if count < want:
+                    out.append(readers_phrase(topic, count, want, owner))
         return out
 
     def _ask_ready(self, service):

@@ -224,8 +224,8 @@ class Recorder(Node):
             for sub in list(self.subscriptions):
                 if sub.topic_name == self._clock_topic and sub.callback_group is not self._group:
                     self.destroy_subscription(sub)
-        # a lockstep plant's pace (ridc_control.collectors): the last message written of each
-        # paced stream, its stamp read once per poll
+        # a lockstep plant's pace (ridc_control.collectors): the last message of each paced
+        # stream written since the last poll, its stamp read once per poll
         self._paced_last = {}
         self._taken = TakenStamps()
         self._collected = CollectedPublisher(self)
@@ -437,6 +437,7 @@ class Recorder(Node):
             ns = _first_stamp_ns(data, None)
             if ns is not None:
                 self._taken.note(stream, ns)
+        self._paced_last.clear()   # noted: a poll without new messages parses nothing
         self._collected.say(self._taken.taken())
 
     def _on_description(self, data, log_time):

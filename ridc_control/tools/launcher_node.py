@@ -14,7 +14,7 @@ import sys
 import time
 
 from ..collectors import TakenStamps
-from ..nodes.base_node import stamp_ns
+from ..nodes.base_node import ready_counts, stamp_ns
 from ..nodes.collected_pub import CollectedPublisher
 from ..run_record import SampleLog
 from ..runplan import LAUNCHER_NODE, ExperimentError
@@ -245,9 +245,8 @@ class LauncherNode:
         """True when every node's publishers have the readers ``need`` ``{node: {topic: count}}``
         asks for, as each node reports them on its ``~/ready`` service."""
         for node, topics in need.items():
-            res = self.trigger(f"{node}/ready")
-            counts = dict(item.split("=") for item in res.message.split() if "=" in item)
-            if any(int(counts.get(topic, 0)) < k for topic, k in topics.items()):
+            counts = ready_counts(self.trigger(f"{node}/ready").message)
+            if any(counts.get(topic, 0) < k for topic, k in topics.items()):
                 return False
         return True
 
